@@ -1,0 +1,89 @@
+//! The robot crate's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong when reading a robot description or a configuration.
+///
+/// Every variant names its culprit (file, joint, value) so that a command-line tool can print
+/// it as one line.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// The URDF file could not be read.
+    #[error("cannot read URDF {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The URDF is not well-formed XML or not a valid URDF document.
+    #[error("malformed URDF {origin}: {message}")]
+    Parse {
+        /// The file, or `<string>` for in-memory descriptions.
+        origin: String,
+        /// The parser's message, on one line.
+        message: String,
+    },
+    /// The URDF parses, but its kinematic tree or a value in it is invalid.
+    #[error("invalid URDF {origin}: {message}")]
+    Invalid {
+        /// The file, or `<string>`.
+        origin: String,
+        /// What is wrong, naming the link or joint.
+        message: String,
+    },
+    /// A `package://` URI whose package is found on none of the search paths.
+    #[error("{uri}: package `{package}` not found on the package path [{}] (add one with --package-path or ROS_PACKAGE_PATH)", searched.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))]
+    PackageNotFound {
+        /// The URI as written in the URDF.
+        uri: String,
+        /// The package name.
+        package: String,
+        /// The directories searched, in order.
+        searched: Vec<PathBuf>,
+    },
+    /// A joint name that the robot does not have.
+    #[error("unknown joint `{name}`; the movable joints are: {}", valid.join(", "))]
+    UnknownJoint {
+        /// The name asked for.
+        name: String,
+        /// The movable joints of the robot.
+        valid: Vec<String>,
+    },
+    /// A link name that the robot does not have.
+    #[error("unknown link `{name}`; the links are: {}", valid.join(", "))]
+    UnknownLink {
+        /// The name asked for.
+        name: String,
+        /// The links of the robot.
+        valid: Vec<String>,
+    },
+    /// A joint value that is not a finite number.
+    #[error("joint `{joint}`: value {value} is not a finite number")]
+    NonFinite {
+        /// The joint.
+        joint: String,
+        /// The value given.
+        value: f64,
+    },
+    /// A joint value outside the joint's limits.
+    #[error("joint `{joint}`: value {value} is outside its limits [{lower}, {upper}]")]
+    OutOfLimits {
+        /// The joint.
+        joint: String,
+        /// The value given.
+        value: f64,
+        /// Lower limit (rad or m).
+        lower: f64,
+        /// Upper limit (rad or m).
+        upper: f64,
+    },
+    /// A configuration vector of the wrong length.
+    #[error("configuration has {got} values, the robot has {expected} movable joints")]
+    ConfigurationSize {
+        /// Values given.
+        got: usize,
+        /// Movable joints.
+        expected: usize,
+    },
+}

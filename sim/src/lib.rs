@@ -1,0 +1,20 @@
+//! The simulated world of clearbench: a Rapier physics scene with a Fetch robot loaded from its
+//! URDF, a table, and transparent cups and bowls from a procedural object library.
+//!
+//! - [`objects`]: the ClearPose categories as generated meshes, instances, split and `s_prior`.
+//! - [`SimRobot`]: a URDF loaded as a fixed-base Rapier multibody with a position motor on
+//!   every movable joint, gravity-compensated so it holds any commanded configuration.
+//! - [`SimWorld`]: the scene ([`WorldSpec`]) stepped at a fixed timestep ([`TIMESTEP_SECS`]);
+//!   bodies by name, joint positions and velocities, reset from a seed.
+//!
+//! Deterministic: the same spec, seed and commands give bit-identical states on one binary.
+
+mod convert;
+mod error;
+pub mod objects;
+mod robot;
+mod world;
+
+pub use error::SimError;
+pub use robot::{MotorGains, SimRobot};
+pub use world::{GRAVITY_M_S2, ObjectPlacement, SimWorld, TIMESTEP_SECS, TableSpec, WorldSpec};

@@ -1,0 +1,342 @@
+//! The named instances of the object library, with their fixed train/test split.
+
+use super::profile::{Profile, sample};
+
+/// The ClearPose object categories clearbench simulates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Category {
+    /// An open bowl with a low foot ring.
+    Bowl,
+    /// A straight or slightly tapered drinking glass.
+    WaterCup,
+    /// A stemmed wine glass: bowl, stem and foot.
+    WineCup,
+}
+
+impl Category {
+    /// All categories, in id order.
+    pub const ALL: [Category; 3] = [Category::Bowl, Category::WaterCup, Category::WineCup];
+
+    /// The ClearPose name (`bowl`, `water_cup`, `wine_cup`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Category::Bowl => "bowl",
+            Category::WaterCup => "water_cup",
+            Category::WineCup => "wine_cup",
+        }
+    }
+
+    /// Category id, 1-based (0 is background in category masks).
+    pub fn id(self) -> u8 {
+        self as u8 + 1
+    }
+
+    /// Parses a ClearPose category name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// Which half of the library an instance belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Seen by the perception models in training.
+    Train,
+    /// Novel instances, for evaluation and the benchmarks.
+    Test,
+}
+
+/// What an object is made of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Material {
+    /// Soda-lime glass: IOR 1.52, 2500 kg/m³.
+    Glass,
+    /// Clear acrylic (PMMA): IOR 1.49, 1180 kg/m³.
+    Plastic,
+}
+
+impl Material {
+    /// Index of refraction at visible wavelengths.
+    pub fn ior(self) -> f64 {
+        match self {
+            Material::Glass => 1.52,
+            Material::Plastic => 1.49,
+        }
+    }
+
+    /// Density, kg/m³.
+    pub fn density_kg_m3(self) -> f64 {
+        match self {
+            Material::Glass => 2500.0,
+            Material::Plastic => 1180.0,
+        }
+    }
+}
+
+/// Shape parameters of one instance, in metres.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum Shape {
+    /// An open bowl whose outer wall is a quarter ellipse from the foot to the rim.
+    Bowl {
+        /// Rim outer radius.
+        rim_radius: f64,
+        /// Total height.
+        height: f64,
+        /// Radius of the flat foot.
+        foot_radius: f64,
+        /// Horizontal wall thickness.
+        wall: f64,
+        /// Thickness of the bottom.
+        bottom: f64,
+    },
+    /// A tapered tumbler.
+    WaterCup {
+        /// Rim outer radius.
+        rim_radius: f64,
+        /// Outer radius at the bottom.
+        base_radius: f64,
+        /// Total height.
+        height: f64,
+        /// Horizontal wall thickness.
+        wall: f64,
+        /// Thickness of the bottom.
+        bottom: f64,
+    },
+    /// A stemmed glass: foot disc, stem, then a bowl that bulges and narrows to the rim.
+    WineCup {
+        /// Widest outer radius of the bowl.
+        bowl_radius: f64,
+        /// Rim outer radius (at most `bowl_radius`).
+        rim_radius: f64,
+        /// Height of the bowl part.
+        bowl_height: f64,
+        /// Stem radius.
+        stem_radius: f64,
+        /// Stem length, foot to bowl.
+        stem_height: f64,
+        /// Foot disc radius.
+        foot_radius: f64,
+        /// Foot disc thickness.
+        foot_thickness: f64,
+        /// Horizontal wall thickness of the bowl.
+        wall: f64,
+        /// Solid glass between the stem and the inside floor of the bowl.
+        bottom: f64,
+    },
+}
+
+/// Profile points per curved section; enough for a smooth silhouette at 640×480.
+const CURVE_SAMPLES: usize = 16;
+
+impl Shape {
+    /// The radial profile of this shape, bottom at z = 0.
+    pub fn profile(&self) -> Profile {
+        match *self {
+            Shape::WaterCup {
+                rim_radius,
+                base_radius,
+                height,
+                wall,
+                bottom,
+            } => {
+                let r_at = |z: f64| base_radius + (rim_radius - base_radius) * z / height;
+                Profile {
+                    outer: vec![[0.0, 0.0], [base_radius, 0.0], [rim_radius, height]],
+                    inner: vec![
+                        [rim_radius - wall, height],
+                        [r_at(bottom) - wall, bottom],
+                        [0.0, bottom],
+                    ],
+                }
+            }
+            Shape::Bowl {
+                rim_radius,
+                height,
+                foot_radius,
+                wall,
+                bottom,
+            } => {
+                // Quarter ellipse: r = foot + (rim - foot) · sqrt(1 - (1 - z/h)²).
+                let r_at = |z: f64| {
+                    let u = (z / height).clamp(0.0, 1.0);
+                    foot_radius + (rim_radius - foot_radius) * (1.0 - (1.0 - u).powi(2)).sqrt()
+                };
+                let mut outer = vec![[0.0, 0.0]];
+                outer.extend(sample(CURVE_SAMPLES, |u| {
+                    let z = height * u * u.sqrt();
+                    [r_at(z), z]
+                }));
+                let mut inner: Vec<[f64; 2]> = sample(CURVE_SAMPLES, |u| {
+                    let z = bottom + (height - bottom) * (1.0 - u);
+                    [r_at(z) - wall, z]
+                });
+                inner.push([0.0, bottom]);
+                Profile { outer, inner }
+            }
+            Shape::WineCup {
+                bowl_radius,
+                rim_radius,
+                bowl_height,
+                stem_radius,
+                stem_height,
+                foot_radius,
+                foot_thickness,
+                wall,
+                bottom,
+            } => {
+                let base = foot_thickness + stem_height;
+                let top = base + bowl_height;
+                // The bowl: a half ellipse out to `bowl_radius` at 40 % of its height, then a
+                // parabola back in to the rim.
+                let bulge = 0.4;
+                let r_at = |z: f64| {
+                    let u = ((z - base) / bowl_height).clamp(0.0, 1.0);
+                    let r = if u <= bulge {
+                        bowl_radius * (1.0 - (1.0 - u / bulge).powi(2)).sqrt()
+                    } else {
+                        let v = (u - bulge) / (1.0 - bulge);
+                        bowl_radius - (bowl_radius - rim_radius) * v * v
+                    };
+                    r.max(stem_radius)
+                };
+                let mut outer = vec![
+                    [0.0, 0.0],
+                    [foot_radius, 0.0],
+                    [foot_radius, foot_thickness],
+                    [stem_radius, foot_thickness + 0.25 * stem_height.min(0.01)],
+                    [stem_radius, base],
+                ];
+                outer.extend(sample(CURVE_SAMPLES, |u| {
+                    let z = base + bowl_height * u.powf(0.8);
+                    [r_at(z), z]
+                }).into_iter().skip(1));
+                let floor = base + bottom;
+                let mut inner: Vec<[f64; 2]> = sample(CURVE_SAMPLES, |u| {
+                    let z = floor + (top - floor) * (1.0 - u).powf(1.25);
+                    [(r_at(z) - wall).max(0.0), z]
+                });
+                inner.retain(|p| p[0] > 0.0);
+                inner.push([0.0, floor]);
+                Profile { outer, inner }
+            }
+        }
+    }
+}
+
+/// One named object of the library.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ObjectSpec {
+    /// Unique instance name, e.g. `water_cup_03`.
+    pub name: String,
+    /// Category.
+    pub category: Category,
+    /// Train or test.
+    pub split: Split,
+    /// Material (IOR and density).
+    pub material: Material,
+    /// Shape parameters.
+    pub shape: Shape,
+    /// Linear RGB transmission tint, each in `[0, 1]` (1 = clear).
+    pub tint: [f64; 3],
+}
+
+/// Instances per category and how many of them are held out for testing: 25 train, 8 test.
+const COUNTS: [(Category, usize, usize); 3] = [
+    (Category::Bowl, 11, 3),
+    (Category::WaterCup, 11, 3),
+    (Category::WineCup, 11, 2),
+];
+
+/// The `k`-th point of a low-discrepancy sequence in `[0, 1)` for parameter `dim`: spreads
+/// instances evenly over their size ranges, with no random generator involved.
+fn spread(k: usize, dim: usize) -> f64 {
+    const STEPS: [f64; 6] = [
+        0.618_033_988_749_895,
+        0.754_877_666_246_693,
+        0.569_840_290_998_053,
+        0.815_536_030_627_507,
+        0.672_558_935_454_068,
+        0.535_370_879_803_447,
+    ];
+    (0.5 + k as f64 * STEPS[dim % STEPS.len()]).fract()
+}
+
+fn lerp(lo: f64, hi: f64, t: f64) -> f64 {
+    lo + (hi - lo) * t
+}
+
+/// The whole library: 33 instances, in category then index order.
+///
+/// Sizes (outer, metres): bowls 10–18 cm wide and 4.5–8 cm tall; water cups 6–9 cm wide and
+/// 8–14 cm tall; wine cups 6.5–9 cm wide and 14–21 cm tall. Within a category, instance `k` of
+/// `n` takes its parameters from a fixed low-discrepancy sequence, and the last `n_test`
+/// instances form the test split (so the split is `bowl_09..11`, `water_cup_09..11`,
+/// `wine_cup_10..11`). Every third instance is clear acrylic, the others glass.
+pub fn library() -> Vec<ObjectSpec> {
+    let mut specs = Vec::new();
+    for (category, n, n_test) in COUNTS {
+        for k in 0..n {
+            let s = |dim| spread(k, dim);
+            let shape = match category {
+                Category::Bowl => {
+                    let rim_radius = lerp(0.05, 0.09, s(0));
+                    Shape::Bowl {
+                        rim_radius,
+                        height: (rim_radius * lerp(0.75, 1.0, s(1))).clamp(0.045, 0.08),
+                        foot_radius: rim_radius * lerp(0.35, 0.5, s(2)),
+                        wall: lerp(0.003, 0.004, s(3)),
+                        bottom: lerp(0.005, 0.007, s(4)),
+                    }
+                }
+                Category::WaterCup => {
+                    let rim_radius = lerp(0.03, 0.045, s(0));
+                    Shape::WaterCup {
+                        rim_radius,
+                        base_radius: rim_radius * lerp(0.75, 0.95, s(1)),
+                        height: lerp(0.08, 0.14, s(2)),
+                        wall: lerp(0.0025, 0.0035, s(3)),
+                        bottom: lerp(0.006, 0.012, s(4)),
+                    }
+                }
+                Category::WineCup => {
+                    let bowl_radius = lerp(0.0325, 0.045, s(0));
+                    let bowl_height = lerp(0.075, 0.1, s(1));
+                    Shape::WineCup {
+                        bowl_radius,
+                        rim_radius: bowl_radius * lerp(0.8, 0.95, s(2)),
+                        bowl_height,
+                        stem_radius: lerp(0.004, 0.005, s(3)),
+                        stem_height: lerp(0.055, 0.1, s(4)),
+                        foot_radius: lerp(0.03, 0.038, s(5)),
+                        foot_thickness: 0.005,
+                        wall: lerp(0.0025, 0.003, s(3)),
+                        bottom: 0.01,
+                    }
+                }
+            };
+            let material = if k % 3 == 2 {
+                Material::Plastic
+            } else {
+                Material::Glass
+            };
+            let green = lerp(0.94, 1.0, s(5));
+            specs.push(ObjectSpec {
+                name: format!("{}_{:02}", category.name(), k + 1),
+                category,
+                split: if k >= n - n_test {
+                    Split::Test
+                } else {
+                    Split::Train
+                },
+                material,
+                shape,
+                tint: [lerp(0.92, 1.0, s(4)), green, lerp(0.94, 1.0, s(2))],
+            });
+        }
+    }
+    specs
+}

@@ -1,0 +1,164 @@
+//! The transparent object library: the ClearPose categories `bowl`, `water_cup`, `wine_cup`.
+//!
+//! Every instance is a surface of revolution generated from a few shape parameters
+//! ([`Shape`]): a watertight mesh with real wall thickness and a closed bottom, in metres, in
+//! the canonical frame (z is the symmetry axis pointing up, origin at the centre of the 3D
+//! bounding box). The same parameters give byte-identical meshes.
+//!
+//! The library ([`library`]) holds 33 named instances split 25 train / 8 test like ClearPose;
+//! [`category_mean_size`] is the paper's `s_prior`, computed from the train instances.
+
+mod collider;
+mod library;
+mod profile;
+
+pub use collider::{ConvexPiece, DecompositionParams, convex_pieces};
+pub use library::{Category, Material, ObjectSpec, Shape, Split, library};
+pub use profile::{Profile, TriangleMesh, revolve};
+
+/// Angular resolution of the generated render meshes.
+pub const MESH_SEGMENTS: usize = 64;
+
+/// An instance with its derived geometry and mass.
+#[derive(Clone, Debug)]
+pub struct ObjectModel {
+    /// The instance.
+    pub spec: ObjectSpec,
+    /// Radial profile, bottom at z = 0.
+    pub profile: Profile,
+    /// Render mesh in the canonical frame.
+    pub mesh: TriangleMesh,
+}
+
+impl ObjectModel {
+    /// Generates the geometry of `spec`.
+    pub fn new(spec: &ObjectSpec) -> Self {
+        let profile = spec.shape.profile();
+        let mesh = revolve(&profile, MESH_SEGMENTS, -profile.height() / 2.0);
+        Self {
+            spec: spec.clone(),
+            profile,
+            mesh,
+        }
+    }
+
+    /// Extents of the 3D bounding box `[x, y, z]`, m: the object's 3D scale.
+    pub fn size(&self) -> [f64; 3] {
+        let d = 2.0 * self.profile.max_radius();
+        [d, d, self.profile.height()]
+    }
+
+    /// Volume of the solid (glass or plastic), m³.
+    pub fn volume_m3(&self) -> f64 {
+        self.mesh.volume()
+    }
+
+    /// Mass from the volume and the material's density, kg.
+    pub fn mass_kg(&self) -> f64 {
+        self.volume_m3() * self.spec.material.density_kg_m3()
+    }
+
+    /// Liquid capacity below the rim, m³.
+    pub fn capacity_m3(&self) -> f64 {
+        self.profile.capacity()
+    }
+
+    /// Convex pieces of the collider in the canonical frame.
+    pub fn convex_pieces(&self, params: &DecompositionParams) -> Vec<ConvexPiece> {
+        convex_pieces(&self.profile, params, -self.profile.height() / 2.0)
+    }
+
+    /// Height of the inside floor in the canonical frame, m.
+    pub fn floor_z(&self) -> f64 {
+        self.profile.floor_z() - self.profile.height() / 2.0
+    }
+
+    /// Height of the rim in the canonical frame, m.
+    pub fn rim_z(&self) -> f64 {
+        self.profile.height() / 2.0
+    }
+
+    /// Inner radius at canonical height `z`, m (0 below the floor).
+    pub fn inner_radius_at(&self, z: f64) -> f64 {
+        self.profile.inner_radius_at(z + self.profile.height() / 2.0)
+    }
+}
+
+/// Looks an instance up by name.
+pub fn find_object(name: &str) -> Option<ObjectSpec> {
+    library().into_iter().find(|o| o.name == name)
+}
+
+/// The mean 3D scale `[x, y, z]` of a category's train instances, m: TransNet's `s_prior`.
+pub fn category_mean_size(category: Category) -> [f64; 3] {
+    let train: Vec<ObjectModel> = library()
+        .iter()
+        .filter(|o| o.category == category && o.split == Split::Train)
+        .map(ObjectModel::new)
+        .collect();
+    let mut mean = [0.0; 3];
+    for o in &train {
+        for (m, s) in mean.iter_mut().zip(o.size()) {
+            *m += s / train.len() as f64;
+        }
+    }
+    mean
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn library_has_the_documented_split_and_sizes() {
+        let lib = library();
+        assert_eq!(lib.len(), 33);
+        assert_eq!(lib.iter().filter(|o| o.split == Split::Train).count(), 25);
+        assert_eq!(lib.iter().filter(|o| o.split == Split::Test).count(), 8);
+        let mut names: Vec<&str> = lib.iter().map(|o| o.name.as_str()).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), 33, "instance names are unique");
+        for spec in &lib {
+            let o = ObjectModel::new(spec);
+            let [w, _, h] = o.size();
+            let (w_range, h_range) = match spec.category {
+                Category::Bowl => ((0.10, 0.18), (0.045, 0.08)),
+                Category::WaterCup => ((0.06, 0.09), (0.08, 0.14)),
+                Category::WineCup => ((0.065, 0.09), (0.14, 0.21)),
+            };
+            assert!(w >= w_range.0 - 1e-9 && w <= w_range.1 + 1e-9, "{}: width {w}", spec.name);
+            assert!(h >= h_range.0 - 1e-9 && h <= h_range.1 + 1e-9, "{}: height {h}", spec.name);
+            assert!(o.mesh.is_watertight(), "{} mesh is not watertight", spec.name);
+            assert!(o.volume_m3() > 0.0, "{} has outward normals", spec.name);
+            assert!(o.capacity_m3() > 5e-5, "{} holds at least 50 ml", spec.name);
+            // Canonical frame: the bounding box is centred on the origin.
+            let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+            for v in &o.mesh.vertices {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(v[k]);
+                    hi[k] = hi[k].max(v[k]);
+                }
+            }
+            for k in 0..3 {
+                assert!((lo[k] + hi[k]).abs() < 1e-6, "{} axis {k} not centred", spec.name);
+            }
+        }
+    }
+
+    #[test]
+    fn meshes_are_byte_identical_for_the_same_parameters() {
+        for spec in library() {
+            let a = ObjectModel::new(&spec).mesh.to_bytes();
+            let b = revolve(&spec.shape.profile(), MESH_SEGMENTS, -spec.shape.profile().height() / 2.0).to_bytes();
+            assert_eq!(a, b, "{}", spec.name);
+        }
+    }
+
+    #[test]
+    fn s_prior_is_the_mean_of_train_instances() {
+        let mean = category_mean_size(Category::WaterCup);
+        assert!(mean[0] > 0.06 && mean[0] < 0.09 && mean[2] > 0.08 && mean[2] < 0.14);
+        assert_eq!(mean[0], mean[1]);
+    }
+}

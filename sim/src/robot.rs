@@ -1,0 +1,302 @@
+//! A URDF robot as a fixed-base Rapier multibody with position motors.
+
+use std::path::Path;
+
+use clearbench_robot::{
+    JointKind, KinematicsData, RobotModel, UrdfDocument, forward_kinematics, gravity_torques,
+};
+use nalgebra::{DVector, Isometry3, Vector3};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+use crate::SimError;
+use crate::convert::{isometry_from_pose, pose_from_isometry};
+
+/// How joint motor gains are derived from a joint's URDF `effort` and `velocity` limits.
+///
+/// Motors are force-based springs: `effort = stiffness · (target - q) - damping · q̇`, clamped
+/// to the URDF effort limit, with gravity compensation added to the target.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotorGains {
+    /// Position error at which a revolute joint's spring reaches its effort limit, rad
+    /// (default 0.01): `stiffness = effort / saturation_error`.
+    pub revolute_saturation_rad: f64,
+    /// Position error at which a prismatic joint's spring reaches its effort limit, m
+    /// (default 0.005).
+    pub prismatic_saturation_m: f64,
+    /// Fraction of the effort limit spent by damping at the velocity limit (default 1):
+    /// `damping = damping_fraction · effort / velocity`.
+    pub damping_fraction: f64,
+}
+
+impl Default for MotorGains {
+    fn default() -> Self {
+        Self {
+            revolute_saturation_rad: 0.01,
+            prismatic_saturation_m: 0.005,
+            damping_fraction: 1.0,
+        }
+    }
+}
+
+/// One movable joint as seen in the multibody.
+#[derive(Clone, Copy, Debug)]
+struct DofLink {
+    handle: MultibodyJointHandle,
+    axis: JointAxis,
+    /// Index into the joint's 6 coordinates.
+    coordinate: usize,
+    stiffness: f64,
+    damping: f64,
+    max_effort: f64,
+}
+
+/// A robot inserted into a Rapier world: its model, its bodies, and the joint motors.
+#[derive(Clone, Debug)]
+pub struct SimRobot {
+    /// The kinematic model read from the same URDF.
+    pub model: RobotModel,
+    /// Rigid body of each model link, `None` for frame-only links merged by the loader.
+    link_bodies: Vec<Option<RigidBodyHandle>>,
+    dofs: Vec<DofLink>,
+    world_from_base: Isometry3<f64>,
+    command: DVector<f64>,
+    scratch: KinematicsData,
+}
+
+impl SimRobot {
+    /// Inserts the robot of `doc` with its root fixed at `world_from_base`, at configuration
+    /// `q0` (checked against the limits), commanded to hold `q0`.
+    pub fn insert(
+        doc: &UrdfDocument,
+        world_from_base: Isometry3<f64>,
+        q0: &DVector<f64>,
+        gains: &MotorGains,
+        bodies: &mut RigidBodySet,
+        colliders: &mut ColliderSet,
+        multibodies: &mut MultibodyJointSet,
+    ) -> Result<Self, SimError> {
+        let model = doc.model()?;
+        model.check_configuration(q0)?;
+        let options = UrdfLoaderOptions {
+            make_roots_fixed: true,
+            shift: pose_from_isometry(&world_from_base),
+            // Convex hulls, not dynamic triangle meshes, for mesh-based links.
+            mesh_converter: Some(rapier3d::geometry::MeshConverter::ConvexHull),
+            collider_blueprint: ColliderBuilder::default().density(0.0).friction(1.0),
+            ..Default::default()
+        };
+        // Mesh filenames are already absolute paths.
+        let urdf = UrdfRobot::from_robot(&doc.robot, options, Path::new("/"));
+        let body_links: Vec<usize> = urdf.links.iter().map(|l| l.urdf_link_index).collect();
+        let joint_ids: Vec<usize> = urdf.joints.iter().map(|j| j.urdf_joint_index).collect();
+        let handles = urdf.insert_using_multibody_joints(
+            bodies,
+            colliders,
+            multibodies,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+
+        let mut link_bodies = vec![None; model.links.len()];
+        for (link, handle) in body_links.iter().zip(&handles.links) {
+            link_bodies[*link] = Some(handle.body);
+        }
+        let mut dofs = Vec::with_capacity(model.n_dof());
+        for joint in model.movable_joints() {
+            let urdf_index = model
+                .joint_id(&joint.name)
+                .unwrap_or_else(|| unreachable!("movable joints come from the model"));
+            let handle = joint_ids
+                .iter()
+                .position(|&j| j == urdf_index)
+                .and_then(|k| handles.joints[k].joint)
+                .ok_or_else(|| SimError::UnknownBody {
+                    name: format!("multibody joint for `{}`", joint.name),
+                    valid: Vec::new(),
+                })?;
+            let prismatic = joint.kind == JointKind::Prismatic;
+            let saturation = if prismatic {
+                gains.prismatic_saturation_m
+            } else {
+                gains.revolute_saturation_rad
+            };
+            dofs.push(DofLink {
+                handle,
+                axis: if prismatic {
+                    JointAxis::LinX
+                } else {
+                    JointAxis::AngX
+                },
+                coordinate: if prismatic { 0 } else { 3 },
+                stiffness: joint.effort / saturation,
+                damping: gains.damping_fraction * joint.effort / joint.velocity.max(1e-6)
+                    + joint.damping,
+                max_effort: joint.effort,
+            });
+        }
+        let mut robot = Self {
+            scratch: KinematicsData::new(&model),
+            model,
+            link_bodies,
+            dofs,
+            world_from_base,
+            command: q0.clone(),
+        };
+        robot.set_joint_positions(q0, bodies, multibodies)?;
+        Ok(robot)
+    }
+
+    /// Joint positions in configuration order, rad or m.
+    pub fn joint_positions(&self, multibodies: &MultibodyJointSet) -> DVector<f64> {
+        DVector::from_iterator(
+            self.dofs.len(),
+            self.dofs.iter().map(|d| {
+                multibodies
+                    .get(d.handle)
+                    .and_then(|(mb, link)| mb.link(link))
+                    .map_or(0.0, |l| l.joint.coords()[d.coordinate] as f64)
+            }),
+        )
+    }
+
+    /// Joint velocities in configuration order, rad/s or m/s.
+    pub fn joint_velocities(&self, multibodies: &MultibodyJointSet) -> DVector<f64> {
+        DVector::from_iterator(
+            self.dofs.len(),
+            self.dofs.iter().map(|d| {
+                multibodies
+                    .get(d.handle)
+                    .and_then(|(mb, link)| mb.link(link).map(|l| mb.joint_velocity(l)[0]))
+                    .map_or(0.0, |v| v as f64)
+            }),
+        )
+    }
+
+    /// Teleports the robot to configuration `q` at rest (checked against the limits) and
+    /// commands it to hold there.
+    pub fn set_joint_positions(
+        &mut self,
+        q: &DVector<f64>,
+        bodies: &mut RigidBodySet,
+        multibodies: &mut MultibodyJointSet,
+    ) -> Result<(), SimError> {
+        self.model.check_configuration(q)?;
+        let current = self.joint_positions(multibodies);
+        for (k, d) in self.dofs.iter().enumerate() {
+            if let Some((mb, link_id)) = multibodies.get_mut(d.handle) {
+                let Some(link) = mb.link(link_id) else { continue };
+                let assembly = link.assembly_id();
+                let mut displacement = vec![0.0; mb.ndofs()];
+                displacement[assembly] = (q[k] - current[k]) as Real;
+                mb.apply_displacements(&displacement);
+                mb.generalized_velocity_mut()[assembly] = 0.0;
+            }
+        }
+        self.set_joint_velocities_zero(multibodies);
+        if let Some(d) = self.dofs.first() {
+            if let Some((mb, _)) = multibodies.get_mut(d.handle) {
+                mb.forward_kinematics(bodies, true);
+                mb.update_rigid_bodies(bodies, true);
+            }
+        }
+        self.command = q.clone();
+        Ok(())
+    }
+
+    fn set_joint_velocities_zero(&self, multibodies: &mut MultibodyJointSet) {
+        if let Some((mb, _)) = self.dofs.first().and_then(|d| multibodies.get_mut(d.handle)) {
+            mb.generalized_velocity_mut().fill(0.0);
+        }
+    }
+
+    /// Sets the commanded configuration, clamped to the joint limits; every value must be
+    /// finite.
+    pub fn set_command(&mut self, q: &DVector<f64>) -> Result<(), SimError> {
+        if q.len() != self.model.n_dof() {
+            return Err(clearbench_robot::RobotError::ConfigurationSize {
+                got: q.len(),
+                expected: self.model.n_dof(),
+            }
+            .into());
+        }
+        for (joint, &value) in self.model.movable_joints().zip(q.iter()) {
+            if !value.is_finite() {
+                return Err(SimError::NonFinite {
+                    what: format!("command for joint `{}`", joint.name),
+                    value,
+                });
+            }
+        }
+        self.command = DVector::from_iterator(
+            q.len(),
+            self.model
+                .movable_joints()
+                .zip(q.iter())
+                .map(|(j, &v)| v.clamp(j.lower, j.upper)),
+        );
+        Ok(())
+    }
+
+    /// The commanded configuration.
+    pub fn command(&self) -> &DVector<f64> {
+        &self.command
+    }
+
+    /// Updates every motor's target for this step: the command plus the spring offset that
+    /// compensates gravity at the measured configuration.
+    pub fn update_motors(&mut self, gravity: &Vector3<f64>, multibodies: &mut MultibodyJointSet) {
+        let q = self.joint_positions(multibodies);
+        forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
+        let hold = gravity_torques(&self.model, &self.scratch, gravity);
+        for (k, d) in self.dofs.iter().enumerate() {
+            let Some((mb, link_id)) = multibodies.get_mut(d.handle) else { continue };
+            let Some(link) = mb.link_mut(link_id) else { continue };
+            let target = self.command[k] + hold[k] / d.stiffness;
+            link.joint
+                .data
+                .set_motor_model(d.axis, MotorModel::ForceBased)
+                .set_motor_position(d.axis, target as Real, d.stiffness as Real, d.damping as Real)
+                .set_motor_max_force(d.axis, d.max_effort as Real);
+        }
+    }
+
+    /// Pose of the named link in the world.
+    ///
+    /// Links with a rigid body are read from the physics state; frame-only links (camera
+    /// frames) are placed from their nearest ancestor body through the kinematic model.
+    pub fn world_from_link(
+        &mut self,
+        name: &str,
+        bodies: &RigidBodySet,
+        multibodies: &MultibodyJointSet,
+    ) -> Result<Isometry3<f64>, SimError> {
+        let link = self.model.link_id(name)?;
+        let mut ancestor = link;
+        while self.link_bodies[ancestor].is_none() {
+            match self.model.links[ancestor].parent_joint {
+                Some(j) => ancestor = self.model.joints[j].parent,
+                None => break,
+            }
+        }
+        let world_from_ancestor = self.link_bodies[ancestor]
+            .and_then(|h| bodies.get(h))
+            .map(|b| isometry_from_pose(b.position()));
+        if ancestor == link {
+            if let Some(pose) = world_from_ancestor {
+                return Ok(pose);
+            }
+        }
+        let q = self.joint_positions(multibodies);
+        forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
+        let model_pose = |l: usize| self.scratch.world_from_link[l];
+        Ok(match world_from_ancestor {
+            Some(pose) => pose * model_pose(ancestor).inverse() * model_pose(link),
+            None => model_pose(link),
+        })
+    }
+
+    /// Rigid bodies of the robot's links.
+    pub fn bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
+        self.link_bodies.iter().flatten().copied()
+    }
+}

@@ -1,0 +1,518 @@
+//! The simulated scene: robot, table, floor and objects in one Rapier world.
+
+use std::collections::BTreeMap;
+
+use clearbench_robot::UrdfDocument;
+use nalgebra::{DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+
+use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
+use crate::objects::{ConvexPiece, DecompositionParams, ObjectModel, find_object};
+use crate::{MotorGains, SimError, SimRobot};
+
+/// The fixed physics timestep, s: 240 Hz, so that 2–4 mm glass walls stop 4 mm liquid
+/// spheres and a grasp stays stable.
+pub const TIMESTEP_SECS: f64 = 1.0 / 240.0;
+
+/// Standard gravity, m/s².
+pub const GRAVITY_M_S2: f64 = 9.81;
+
+/// The table in front of the robot: a static box standing on the floor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableSpec {
+    /// Extents `[x, y, z]`, m; z is the height of the top (default 0.6 × 1.2 × 0.72).
+    pub size_m: [f64; 3],
+    /// Centre of the table top in the robot base frame `[x, y]`, m (default 0.85, 0).
+    pub centre_xy_m: [f64; 2],
+    /// Coulomb friction coefficient (default 0.6).
+    pub friction: f64,
+}
+
+impl Default for TableSpec {
+    fn default() -> Self {
+        Self {
+            size_m: [0.6, 1.2, 0.72],
+            centre_xy_m: [0.85, 0.0],
+            friction: 0.6,
+        }
+    }
+}
+
+impl TableSpec {
+    /// Height of the table top above the floor, m.
+    pub fn top_z(&self) -> f64 {
+        self.size_m[2]
+    }
+}
+
+/// One object to put in the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectPlacement {
+    /// Instance name from the library (e.g. `water_cup_02`).
+    pub instance: String,
+    /// Pose of the object's canonical frame; `None` stands it upright at a random free spot on
+    /// the table, drawn from the world seed.
+    pub world_from_object: Option<Isometry3<f64>>,
+}
+
+/// The immutable description of a world.
+#[derive(Clone, Debug)]
+pub struct WorldSpec {
+    /// The robot and its starting configuration, or `None` for a world without a robot.
+    pub robot: Option<(UrdfDocument, DVector<f64>)>,
+    /// Motor gains of the robot.
+    pub gains: MotorGains,
+    /// The table, or `None`.
+    pub table: Option<TableSpec>,
+    /// Objects, inserted in this order.
+    pub objects: Vec<ObjectPlacement>,
+    /// Convex decomposition of the objects.
+    pub decomposition: DecompositionParams,
+    /// Friction of the objects (default 0.7).
+    pub object_friction: f64,
+    /// Region of the table top where random placements go, `[x_min, x_max, y_min, y_max]` in
+    /// the world frame, m (default 0.6–0.8 × −0.3–0.3: within the Fetch's reach).
+    pub placement_region_m: [f64; 4],
+}
+
+impl Default for WorldSpec {
+    fn default() -> Self {
+        Self {
+            robot: None,
+            gains: MotorGains::default(),
+            table: Some(TableSpec::default()),
+            objects: Vec::new(),
+            decomposition: DecompositionParams::default(),
+            object_friction: 0.7,
+            placement_region_m: [0.6, 0.8, -0.3, 0.3],
+        }
+    }
+}
+
+/// A Rapier world built from a [`WorldSpec`] and a seed.
+///
+/// Named bodies: `floor`, `table`, every object by its instance name, liquid particles
+/// `liquid_0000`…, and the robot's links (read through [`SimWorld::link_pose`]).
+pub struct SimWorld {
+    spec: WorldSpec,
+    physics: PhysicsWorld,
+    robot: Option<SimRobot>,
+    bodies: BTreeMap<String, RigidBodyHandle>,
+    objects: BTreeMap<String, ObjectModel>,
+    gravity: Vector3<f64>,
+    steps: u64,
+    seed: u64,
+}
+
+impl SimWorld {
+    /// Builds the world of `spec`, drawing random placements from `seed`.
+    pub fn new(spec: WorldSpec, seed: u64) -> Result<Self, SimError> {
+        let mut physics = PhysicsWorld::new();
+        physics.integration_parameters.dt = TIMESTEP_SECS as Real;
+        let gravity = Vector3::new(0.0, 0.0, -GRAVITY_M_S2);
+        physics.gravity = vector(&gravity);
+        let mut world = Self {
+            spec: spec.clone(),
+            physics,
+            robot: None,
+            bodies: BTreeMap::new(),
+            objects: BTreeMap::new(),
+            gravity,
+            steps: 0,
+            seed,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+
+        // Floor: a thick static slab whose top is z = 0.
+        let floor = world
+            .physics
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
+        world.insert_collider(ColliderBuilder::cuboid(10.0, 10.0, 0.05).friction(0.8), floor);
+        world.bodies.insert("floor".into(), floor);
+
+        if let Some(table) = &spec.table {
+            let [sx, sy, sz] = table.size_m;
+            let [cx, cy] = table.centre_xy_m;
+            let body = world.physics.bodies.insert(
+                RigidBodyBuilder::fixed()
+                    .translation(Vector::new(cx as Real, cy as Real, (sz / 2.0) as Real)),
+            );
+            world.insert_collider(
+                ColliderBuilder::cuboid((sx / 2.0) as Real, (sy / 2.0) as Real, (sz / 2.0) as Real)
+                    .friction(table.friction as Real),
+                body,
+            );
+            world.bodies.insert("table".into(), body);
+        }
+
+        if let Some((doc, q0)) = &spec.robot {
+            let physics = &mut world.physics;
+            world.robot = Some(SimRobot::insert(
+                doc,
+                Isometry3::identity(),
+                q0,
+                &spec.gains,
+                &mut physics.bodies,
+                &mut physics.colliders,
+                &mut physics.multibody_joints,
+            )?);
+        }
+
+        let mut placed: Vec<([f64; 2], f64)> = Vec::new();
+        for placement in &spec.objects {
+            let object_spec =
+                find_object(&placement.instance).ok_or_else(|| SimError::UnknownObject {
+                    name: placement.instance.clone(),
+                })?;
+            if world.objects.contains_key(&object_spec.name) {
+                return Err(SimError::Geometry {
+                    name: object_spec.name,
+                    reason: "the same instance is placed twice".into(),
+                });
+            }
+            let model = ObjectModel::new(&object_spec);
+            let pose = match placement.world_from_object {
+                Some(pose) => pose,
+                None => world.random_placement(&model, &mut placed, &mut rng),
+            };
+            world.insert_object(model, &pose)?;
+        }
+        Ok(world)
+    }
+
+    /// Rebuilds the world from its spec with a new seed: time, robot and objects start over.
+    pub fn reset(&mut self, seed: u64) -> Result<(), SimError> {
+        *self = Self::new(self.spec.clone(), seed)?;
+        Ok(())
+    }
+
+    fn insert_collider(&mut self, collider: impl Into<Collider>, body: RigidBodyHandle) {
+        let physics = &mut self.physics;
+        physics
+            .colliders
+            .insert_with_parent(collider, body, &mut physics.bodies);
+    }
+
+    /// An upright pose at a free spot of the placement region, 1 mm above the table.
+    fn random_placement(
+        &self,
+        model: &ObjectModel,
+        placed: &mut Vec<([f64; 2], f64)>,
+        rng: &mut ChaCha8Rng,
+    ) -> Isometry3<f64> {
+        let [x0, x1, y0, y1] = self.spec.placement_region_m;
+        let radius = model.size()[0] / 2.0;
+        let table_z = self.spec.table.as_ref().map_or(0.0, TableSpec::top_z);
+        let mut xy = [x0, y0];
+        // Rejection sampling; after 200 tries the last draw is used even if it overlaps.
+        for _ in 0..200 {
+            xy = [rng.random_range(x0..=x1), rng.random_range(y0..=y1)];
+            let clear = placed.iter().all(|(p, r)| {
+                ((p[0] - xy[0]).powi(2) + (p[1] - xy[1]).powi(2)).sqrt() > r + radius + 0.02
+            });
+            if clear {
+                break;
+            }
+        }
+        placed.push((xy, radius));
+        let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        Isometry3::from_parts(
+            Translation3::new(xy[0], xy[1], table_z + model.size()[2] / 2.0 + 0.001),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        )
+    }
+
+    fn insert_object(&mut self, model: ObjectModel, pose: &Isometry3<f64>) -> Result<(), SimError> {
+        let pieces = model
+            .convex_pieces(&self.spec.decomposition)
+            .into_iter()
+            .map(|piece| match piece {
+                ConvexPiece::Cuboid {
+                    centre,
+                    axes,
+                    half_extents,
+                } => {
+                    let [x, y, z] = axes.map(|a| nalgebra::Vector3::from(a));
+                    let rotation = UnitQuaternion::from_rotation_matrix(
+                        &nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z])),
+                    );
+                    let [hx, hy, hz] = half_extents.map(|h| h as Real);
+                    (
+                        pose_from_isometry(&Isometry3::from_parts(
+                            Translation3::from(nalgebra::Vector3::from(centre)),
+                            rotation,
+                        )),
+                        SharedShape::cuboid(hx, hy, hz),
+                    )
+                }
+                // parry's cylinders stand along y: turn them onto z.
+                ConvexPiece::Cylinder { radius, z0, z1 } => (
+                    Pose::from_parts(
+                        Vector::new(0.0, 0.0, (0.5 * (z0 + z1)) as Real),
+                        Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2),
+                    ),
+                    SharedShape::cylinder((0.5 * (z1 - z0)) as Real, radius as Real),
+                ),
+            })
+            .collect::<Vec<_>>();
+        let vertices: Vec<Vector> = model
+            .mesh
+            .vertices
+            .iter()
+            .map(|v| Vector::new(v[0], v[1], v[2]))
+            .collect();
+        let mass = MassProperties::from_trimesh(
+            model.spec.material.density_kg_m3() as Real,
+            &vertices,
+            &model.mesh.triangles,
+        );
+        let body = self.physics.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .pose(pose_from_isometry(pose))
+                .additional_mass_properties(mass),
+        );
+        self.insert_collider(
+            ColliderBuilder::new(SharedShape::compound(pieces))
+                .density(0.0)
+                .friction(self.spec.object_friction as Real),
+            body,
+        );
+        self.bodies.insert(model.spec.name.clone(), body);
+        self.objects.insert(model.spec.name.clone(), model);
+        Ok(())
+    }
+
+    /// Fills `object` with `count` water spheres of `radius_m`, stacked in layers from its
+    /// inside floor and jittered from `seed`. Returns their body names.
+    pub fn add_liquid(
+        &mut self,
+        object: &str,
+        count: usize,
+        radius_m: f64,
+        seed: u64,
+    ) -> Result<Vec<String>, SimError> {
+        const WATER_KG_M3: f64 = 1000.0;
+        let model = self
+            .objects
+            .get(object)
+            .cloned()
+            .ok_or_else(|| SimError::UnknownObject {
+                name: object.to_owned(),
+            })?;
+        let world_from_object = self.body_pose(object)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let spacing = 2.0 * radius_m + 0.001;
+        let mut names = Vec::with_capacity(count);
+        let mut z = model.floor_z() + radius_m + 0.001;
+        // Above the rim the stack continues at the rim's inner radius, dropping in.
+        let rim_inner = model.inner_radius_at(model.rim_z() - 1e-4);
+        while names.len() < count {
+            let wall = if z < model.rim_z() {
+                model.inner_radius_at(z - radius_m).min(model.inner_radius_at(z + radius_m))
+            } else {
+                rim_inner
+            };
+            let max_r = wall - radius_m - 0.001;
+            let n = (max_r / spacing).floor() as i64;
+            for i in -n..=n {
+                for j in -n..=n {
+                    let (x, y) = (i as f64 * spacing, j as f64 * spacing);
+                    if (x * x + y * y).sqrt() > max_r || names.len() >= count {
+                        continue;
+                    }
+                    let jitter = Vector3::new(
+                        rng.random_range(-2e-4..2e-4),
+                        rng.random_range(-2e-4..2e-4),
+                        0.0,
+                    );
+                    let p = world_from_object * nalgebra::Point3::from(Vector3::new(x, y, z) + jitter);
+                    let name = format!("liquid_{:04}", self.liquid_count());
+                    let body = self.physics.bodies.insert(
+                        RigidBodyBuilder::dynamic()
+                            .translation(vector(&p.coords))
+                            .ccd_enabled(std::env::var("CCD").is_ok()),
+                    );
+                    self.insert_collider(
+                        ColliderBuilder::ball(radius_m as Real)
+                            .density(WATER_KG_M3 as Real)
+                            .friction(0.05),
+                        body,
+                    );
+                    self.bodies.insert(name.clone(), body);
+                    names.push(name);
+                }
+            }
+            z += spacing;
+        }
+        Ok(names)
+    }
+
+    fn liquid_count(&self) -> usize {
+        self.bodies.keys().filter(|k| k.starts_with("liquid_")).count()
+    }
+
+    /// Advances the simulation by one [`TIMESTEP_SECS`]: motors first, then physics.
+    pub fn step(&mut self) {
+        // Joint motors track the command, compensating gravity at the current state.
+        if let Some(robot) = &mut self.robot {
+            robot.update_motors(&self.gravity, &mut self.physics.multibody_joints);
+        }
+        // Contacts, constraints and integration.
+        self.physics.step();
+        self.steps += 1;
+    }
+
+    /// Simulated time since construction or reset, s.
+    pub fn time_secs(&self) -> f64 {
+        self.steps as f64 * TIMESTEP_SECS
+    }
+
+    /// Steps taken since construction or reset.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The seed this world was built from.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The spec this world was built from.
+    pub fn spec(&self) -> &WorldSpec {
+        &self.spec
+    }
+
+    /// Names of all bodies, sorted.
+    pub fn body_names(&self) -> impl Iterator<Item = &str> {
+        self.bodies.keys().map(String::as_str)
+    }
+
+    /// The objects of the scene by instance name.
+    pub fn objects(&self) -> &BTreeMap<String, ObjectModel> {
+        &self.objects
+    }
+
+    fn handle(&self, name: &str) -> Result<RigidBodyHandle, SimError> {
+        self.bodies
+            .get(name)
+            .copied()
+            .ok_or_else(|| SimError::UnknownBody {
+                name: name.to_owned(),
+                valid: self.bodies.keys().cloned().collect(),
+            })
+    }
+
+    /// Pose of a named body (object, table, floor, liquid particle) in the world.
+    pub fn body_pose(&self, name: &str) -> Result<Isometry3<f64>, SimError> {
+        let handle = self.handle(name)?;
+        Ok(self
+            .physics
+            .bodies
+            .get(handle)
+            .map(|b| isometry_from_pose(b.position()))
+            .unwrap_or_else(Isometry3::identity))
+    }
+
+    /// Teleports a named body to `pose`, at rest.
+    pub fn set_body_pose(&mut self, name: &str, pose: &Isometry3<f64>) -> Result<(), SimError> {
+        let handle = self.handle(name)?;
+        if let Some(body) = self.physics.bodies.get_mut(handle) {
+            body.set_position(pose_from_isometry(pose), true);
+            body.set_linvel(Vector::ZERO, true);
+            body.set_angvel(Vector::ZERO, true);
+        }
+        Ok(())
+    }
+
+    /// The robot, if the world has one.
+    pub fn robot(&self) -> Option<&SimRobot> {
+        self.robot.as_ref()
+    }
+
+    fn robot_or_err(&self) -> Result<&SimRobot, SimError> {
+        self.robot.as_ref().ok_or_else(|| SimError::UnknownBody {
+            name: "robot".into(),
+            valid: self.bodies.keys().cloned().collect(),
+        })
+    }
+
+    /// Measured joint positions of the robot, configuration order, rad or m.
+    pub fn joint_positions(&self) -> Result<DVector<f64>, SimError> {
+        Ok(self
+            .robot_or_err()?
+            .joint_positions(&self.physics.multibody_joints))
+    }
+
+    /// Measured joint velocities of the robot, rad/s or m/s.
+    pub fn joint_velocities(&self) -> Result<DVector<f64>, SimError> {
+        Ok(self
+            .robot_or_err()?
+            .joint_velocities(&self.physics.multibody_joints))
+    }
+
+    /// Teleports the robot to `q`, at rest, and commands it to hold there.
+    pub fn set_joint_positions(&mut self, q: &DVector<f64>) -> Result<(), SimError> {
+        self.robot_or_err()?;
+        let physics = &mut self.physics;
+        match &mut self.robot {
+            Some(robot) => {
+                robot.set_joint_positions(q, &mut physics.bodies, &mut physics.multibody_joints)
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// Commands the robot's joint motors to `q` (clamped to the limits).
+    pub fn set_joint_command(&mut self, q: &DVector<f64>) -> Result<(), SimError> {
+        self.robot_or_err()?;
+        match &mut self.robot {
+            Some(robot) => robot.set_command(q),
+            None => Ok(()),
+        }
+    }
+
+    /// Pose of a robot link (any URDF link, frames included) in the world.
+    pub fn link_pose(&mut self, link: &str) -> Result<Isometry3<f64>, SimError> {
+        self.robot_or_err()?;
+        let physics = &self.physics;
+        match &mut self.robot {
+            Some(robot) => robot.world_from_link(link, &physics.bodies, &physics.multibody_joints),
+            None => Err(SimError::UnknownBody {
+                name: link.to_owned(),
+                valid: Vec::new(),
+            }),
+        }
+    }
+
+    /// The full dynamic state (pose and velocity of every body, in insertion order) as bytes,
+    /// for bit-exact determinism checks.
+    pub fn state_bytes(&self) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        for (_, body) in self.physics.bodies.iter() {
+            let p = body.position();
+            let (v, w) = (body.linvel(), body.angvel());
+            let values = [
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+                p.rotation.x,
+                p.rotation.y,
+                p.rotation.z,
+                p.rotation.w,
+                v.x,
+                v.y,
+                v.z,
+                w.x,
+                w.y,
+                w.z,
+            ];
+            values
+                .iter()
+                .for_each(|x| bytes.extend_from_slice(&x.to_le_bytes()));
+        }
+        bytes
+    }
+}

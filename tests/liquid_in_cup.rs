@@ -1,0 +1,55 @@
+//! Every container instance holds liquid: 50 water spheres of 4.5 mm radius dropped into it
+//! stay inside after 3 s of simulation.
+
+use clearbench_sim::objects::library;
+use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
+
+const SPHERES: usize = 50;
+const RADIUS_M: f64 = 0.0045;
+
+#[test]
+fn fifty_spheres_stay_inside_every_cup() -> Result<(), Box<dyn std::error::Error>> {
+    let mut failures = Vec::new();
+    for spec in library() {
+        let world_spec = WorldSpec {
+            objects: vec![ObjectPlacement {
+                instance: spec.name.clone(),
+                world_from_object: None,
+            }],
+            ..Default::default()
+        };
+        let mut world = SimWorld::new(world_spec, 7)?;
+        // Let the object settle on the table before filling it.
+        for _ in 0..24 {
+            world.step();
+        }
+        let liquid = world.add_liquid(&spec.name, SPHERES, RADIUS_M, 11)?;
+        assert_eq!(liquid.len(), SPHERES);
+        let steps = (3.0 / TIMESTEP_SECS).round() as usize;
+        for _ in 0..steps {
+            world.step();
+        }
+        let model = &world.objects()[&spec.name];
+        let world_from_object = world.body_pose(&spec.name)?;
+        let mut outside = 0;
+        for name in &liquid {
+            let world_p = nalgebra::Point3::from(world.body_pose(name)?.translation.vector);
+            let p = world_from_object.inverse_transform_point(&world_p);
+            let r = (p.x * p.x + p.y * p.y).sqrt();
+            let inside = p.z > model.floor_z() - 1e-3
+                && p.z < model.rim_z()
+                && r < model.inner_radius_at(p.z) + 1e-3;
+            if !inside {
+                outside += 1;
+            }
+        }
+        let up = world_from_object.rotation * nalgebra::Vector3::z();
+        let tilt_deg = up.angle(&nalgebra::Vector3::z()).to_degrees();
+        println!("{}: {outside} of {SPHERES} outside, tilt {tilt_deg:.2} deg", spec.name);
+        if outside > 0 {
+            failures.push(format!("{}: {outside} spheres outside", spec.name));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+    Ok(())
+}
