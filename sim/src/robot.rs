@@ -62,6 +62,38 @@ pub struct SimRobot {
     world_from_base: Isometry3<f64>,
     command: DVector<f64>,
     scratch: KinematicsData,
+    /// What the loader changed to make the description simulable.
+    pub warnings: Vec<String>,
+}
+
+/// Replaces inertia tensors that no rigid body can have (not positive definite, or breaking
+/// the triangle inequality `I1 + I2 >= I3`) by an isotropic tensor of the same trace: Rapier's
+/// multibody solver diverges on them. The Fetch's finger links are such a case
+/// (`ixx = 0.002, iyy = izz = 0`).
+fn repair_inertias(robot: &mut urdf_rs::Robot) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for link in &mut robot.links {
+        let i = &mut link.inertial.inertia;
+        if link.inertial.mass.value <= 0.0 {
+            continue;
+        }
+        let tensor = nalgebra::Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        );
+        let mut moments: Vec<f64> = tensor.symmetric_eigenvalues().iter().copied().collect();
+        moments.sort_by(f64::total_cmp);
+        let valid = moments[0] > 0.0 && moments[0] + moments[1] >= moments[2] * (1.0 - 1e-9);
+        if !valid {
+            let isotropic = (tensor.trace() / 3.0).max(1e-6);
+            warnings.push(format!(
+                "link `{}`: inertia [{}, {}, {}] is not physical; simulating it as {isotropic:.3e} kg·m² about every axis",
+                link.name, i.ixx, i.iyy, i.izz
+            ));
+            (i.ixx, i.iyy, i.izz) = (isotropic, isotropic, isotropic);
+            (i.ixy, i.ixz, i.iyz) = (0.0, 0.0, 0.0);
+        }
+    }
+    warnings
 }
 
 impl SimRobot {
@@ -86,8 +118,10 @@ impl SimRobot {
             collider_blueprint: ColliderBuilder::default().density(0.0).friction(1.0),
             ..Default::default()
         };
+        let mut robot = doc.robot.clone();
+        let warnings = repair_inertias(&mut robot);
         // Mesh filenames are already absolute paths.
-        let urdf = UrdfRobot::from_robot(&doc.robot, options, Path::new("/"));
+        let urdf = UrdfRobot::from_robot(&robot, options, Path::new("/"));
         let body_links: Vec<usize> = urdf.links.iter().map(|l| l.urdf_link_index).collect();
         let joint_ids: Vec<usize> = urdf.joints.iter().map(|j| j.urdf_joint_index).collect();
         let handles = urdf.insert_using_multibody_joints(
@@ -135,6 +169,7 @@ impl SimRobot {
             });
         }
         let mut robot = Self {
+            warnings,
             scratch: KinematicsData::new(&model),
             model,
             link_bodies,

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
 
 use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
-use crate::objects::{ConvexPiece, DecompositionParams, ObjectModel, find_object};
+use crate::objects::{BoxPiece, DecompositionParams, ObjectModel, find_object};
 use crate::{MotorGains, SimError, SimRobot};
 
 /// The fixed physics timestep, s: 240 Hz, so that 2–4 mm glass walls stop 4 mm liquid
@@ -229,33 +229,27 @@ impl SimWorld {
         let pieces = model
             .convex_pieces(&self.spec.decomposition)
             .into_iter()
-            .map(|piece| match piece {
-                ConvexPiece::Cuboid {
+            .map(|piece| {
+                let BoxPiece {
                     centre,
                     axes,
                     half_extents,
-                } => {
-                    let [x, y, z] = axes.map(|a| nalgebra::Vector3::from(a));
-                    let rotation = UnitQuaternion::from_rotation_matrix(
-                        &nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z])),
-                    );
-                    let [hx, hy, hz] = half_extents.map(|h| h as Real);
-                    (
-                        pose_from_isometry(&Isometry3::from_parts(
-                            Translation3::from(nalgebra::Vector3::from(centre)),
-                            rotation,
-                        )),
-                        SharedShape::cuboid(hx, hy, hz),
-                    )
-                }
-                // parry's cylinders stand along y: turn them onto z.
-                ConvexPiece::Cylinder { radius, z0, z1 } => (
-                    Pose::from_parts(
-                        Vector::new(0.0, 0.0, (0.5 * (z0 + z1)) as Real),
-                        Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2),
-                    ),
-                    SharedShape::cylinder((0.5 * (z1 - z0)) as Real, radius as Real),
-                ),
+                } = piece;
+                let [x, y, z] = axes.map(nalgebra::Vector3::from);
+                let rotation = UnitQuaternion::from_rotation_matrix(
+                    &nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(
+                        &[x, y, z],
+                    )),
+                );
+                let [hx, hy, hz] = half_extents.map(|h| h as Real);
+                let object_from_piece = Isometry3::from_parts(
+                    Translation3::from(nalgebra::Vector3::from(centre)),
+                    rotation,
+                );
+                (
+                    pose_from_isometry(&object_from_piece),
+                    SharedShape::cuboid(hx, hy, hz),
+                )
             })
             .collect::<Vec<_>>();
         let vertices: Vec<Vector> = model

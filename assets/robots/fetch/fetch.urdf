@@ -31,12 +31,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.0613" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.054" length="0.04"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.0613" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.054" length="0.04"/></geometry>
     </collision>
   </link>
   <link name="l_wheel_link">
@@ -47,12 +47,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.0613" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.054" length="0.04"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder radius="0.0613" length="0.04"/></geometry>
+      <geometry><cylinder radius="0.054" length="0.04"/></geometry>
     </collision>
   </link>
   <link name="torso_lift_link">

@@ -3,12 +3,12 @@
 //! A dynamic triangle mesh has no inside, so cups are compounds of convex pieces instead:
 //! - the wall, cut into angular sectors and height bands, each piece a thin oriented box
 //!   along the wall's mid-surface, as thick as the wall and as wide as the sector's outer chord;
-//! - the solid below the inside floor (bottom, stem, foot), as cylinder slices between
-//!   consecutive outer profile points, at their mean radius.
+//! - the solid below the inside floor (bottom, stem, foot), as disc slices, each a fan of
+//!   radial boxes as wide as the profile at the slice's wider end.
 //!
-//! Boxes and cylinders rather than convex hulls: with parry 0.31, 4–5 mm spheres resting on
-//! small convex polyhedra (hulls of the wall's corner points) sink 2–7 mm into them and leak
-//! through a 3 mm wall, while ball–box and ball–cylinder contacts hold them on the surface.
+//! Only boxes: with parry 0.31, 4–5 mm spheres resting on small convex polyhedra (hulls of
+//! the wall's corner points) sink 2–7 mm into them and leak through a 3 mm wall, and a bowl
+//! standing on stacked cylinder slices slowly rocks over; box contacts do neither.
 
 
 use std::f64::consts::TAU;
@@ -33,27 +33,15 @@ impl Default for DecompositionParams {
     }
 }
 
-/// One convex piece of a container's collider.
+/// One piece of a container's collider: an oriented box.
 #[derive(Clone, Debug, PartialEq)]
-pub enum ConvexPiece {
-    /// An oriented box.
-    Cuboid {
-        /// Centre, m.
-        centre: [f64; 3],
-        /// The box's local x, y and z axes in the object frame (orthonormal, right-handed).
-        axes: [[f64; 3]; 3],
-        /// Half extents along those axes, m.
-        half_extents: [f64; 3],
-    },
-    /// A solid cylinder about the z axis from `z0` to `z1`, m.
-    Cylinder {
-        /// Radius, m.
-        radius: f64,
-        /// Bottom height, m.
-        z0: f64,
-        /// Top height, m.
-        z1: f64,
-    },
+pub struct BoxPiece {
+    /// Centre, m.
+    pub centre: [f64; 3],
+    /// The box's local x, y and z axes in the object frame (orthonormal, right-handed).
+    pub axes: [[f64; 3]; 3],
+    /// Half extents along those axes, m.
+    pub half_extents: [f64; 3],
 }
 
 /// The convex pieces that make up the object, in the profile's frame shifted by `z_offset` m.
@@ -61,7 +49,7 @@ pub fn convex_pieces(
     profile: &Profile,
     params: &DecompositionParams,
     z_offset: f64,
-) -> Vec<ConvexPiece> {
+) -> Vec<BoxPiece> {
     let sectors = params.sectors.max(3);
     let mut pieces = Vec::new();
 
@@ -110,7 +98,7 @@ pub fn convex_pieces(
             let along_r = |v: [f64; 2]| {
                 [v[0] * radial[0], v[0] * radial[1], v[1]]
             };
-            pieces.push(ConvexPiece::Cuboid {
+            pieces.push(BoxPiece {
                 centre: [mid[0] * radial[0], mid[0] * radial[1], mid[1] + z_offset],
                 axes: [along_r(n), tangent, along_r(d)],
                 // Overlap the next band by half a thickness so bends leave no gap.
@@ -127,16 +115,43 @@ pub fn convex_pieces(
         .filter(|p| p[1] < floor - 1e-9)
         .chain(std::iter::once([profile.outer_radius_at(floor), floor]))
         .collect();
+    // Slices between profile points, cut finer where the radius changes (a wine glass's
+    // curved bowl bottom), each as wide as its wider end so that no gap opens up to the wall.
+    const MAX_RADIUS_STEP_M: f64 = 0.002;
     for w in below.windows(2) {
         let ([r0, z0], [r1, z1]) = (w[0], w[1]);
         if z1 - z0 < 1e-6 {
             continue;
         }
-        pieces.push(ConvexPiece::Cylinder {
-            radius: 0.5 * (r0 + r1),
-            z0: z0 + z_offset,
-            z1: z1 + z_offset,
-        });
+        let n = ((r1 - r0).abs() / MAX_RADIUS_STEP_M).ceil().clamp(1.0, 8.0) as usize;
+        for k in 0..n {
+            let za = z0 + (z1 - z0) * k as f64 / n as f64;
+            let zb = z0 + (z1 - z0) * (k + 1) as f64 / n as f64;
+            // Sample just inside the slice so that a step in the profile (a foot's edge)
+            // belongs to the slice it bounds.
+            let eps = 1e-7;
+            let radius = profile
+                .outer_radius_at(za + eps)
+                .max(profile.outer_radius_at(zb - eps));
+            push_disc(&mut pieces, radius, za + z_offset, zb + z_offset, sectors);
+        }
     }
     pieces
+}
+
+/// A solid disc from `z0` to `z1` as a fan of radial boxes: each reaches from the axis to
+/// `radius` and is as wide as its sector's chord there, so the fan covers the disc.
+fn push_disc(pieces: &mut Vec<BoxPiece>, radius: f64, z0: f64, z1: f64, sectors: usize) {
+    // Thin stems need few boxes; wide feet get the full sector count.
+    let n = sectors.min(((radius / 0.002).ceil() as usize).max(4));
+    let half_width = radius * (std::f64::consts::PI / n as f64).tan();
+    for k in 0..n {
+        let a = TAU * k as f64 / n as f64;
+        let radial = [a.cos(), a.sin(), 0.0];
+        pieces.push(BoxPiece {
+            centre: [0.5 * radius * radial[0], 0.5 * radius * radial[1], 0.5 * (z0 + z1)],
+            axes: [radial, [-a.sin(), a.cos(), 0.0], [0.0, 0.0, 1.0]],
+            half_extents: [0.5 * radius, half_width, 0.5 * (z1 - z0)],
+        });
+    }
 }

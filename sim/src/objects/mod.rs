@@ -12,7 +12,7 @@ mod collider;
 mod library;
 mod profile;
 
-pub use collider::{ConvexPiece, DecompositionParams, convex_pieces};
+pub use collider::{BoxPiece, DecompositionParams, convex_pieces};
 pub use library::{Category, Material, ObjectSpec, Shape, Split, library};
 pub use profile::{Profile, TriangleMesh, revolve};
 
@@ -64,7 +64,7 @@ impl ObjectModel {
     }
 
     /// Convex pieces of the collider in the canonical frame.
-    pub fn convex_pieces(&self, params: &DecompositionParams) -> Vec<ConvexPiece> {
+    pub fn convex_pieces(&self, params: &DecompositionParams) -> Vec<BoxPiece> {
         convex_pieces(&self.profile, params, -self.profile.height() / 2.0)
     }
 
