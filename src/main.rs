@@ -1,1 +1,170 @@
-fn main() {}
+//! The `clearbench` command line: parses arguments and calls `clearbench-tasks`.
+//!
+//! User errors (bad files, flags, joint values) print one line and exit with code 2.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use clearbench_sim::objects::Split;
+use clearbench_tasks::{
+    SimulateOptions, default_fetch_urdf, export_meshes, objects_table, parse_joint_values,
+    simulate, urdf_report,
+};
+
+/// clearbench: a simulated manipulation testbed for transparent objects.
+#[derive(Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SplitArg {
+    Train,
+    Test,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a URDF's tree and the pose of its links at a configuration.
+    Urdf {
+        /// The URDF file.
+        file: PathBuf,
+        /// A directory to search for `package://` URIs (repeatable; ROS_PACKAGE_PATH is
+        /// searched after these).
+        #[arg(long = "package-path", value_name = "DIR")]
+        package_path: Vec<PathBuf>,
+        /// A joint value, NAME=RAD (or metres for prismatic joints); repeatable. Joints not
+        /// named are at 0.
+        #[arg(long = "q", value_name = "NAME=RAD", allow_hyphen_values = true)]
+        q: Vec<String>,
+        /// Report only this link.
+        #[arg(long)]
+        link: Option<String>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// List the transparent object library (instances, split, sizes, s_prior).
+    Objects {
+        /// Also write every instance's mesh as OBJ into this directory.
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
+    },
+    /// Step the Fetch, the table and transparent objects headless and report timing.
+    Simulate {
+        /// Simulated seconds.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Seed for the choice and placement of objects.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Objects on the table (0–3).
+        #[arg(long, default_value_t = 3)]
+        objects: usize,
+        /// Instances from this split.
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
+        /// The robot's URDF (default: clearbench's Fetch).
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// A directory to search for `package://` URIs (repeatable).
+        #[arg(long = "package-path", value_name = "DIR")]
+        package_path: Vec<PathBuf>,
+        /// A start joint value, NAME=RAD; repeatable.
+        #[arg(long = "q", value_name = "NAME=RAD", allow_hyphen_values = true)]
+        q: Vec<String>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
+    match cli.command {
+        Command::Urdf {
+            file,
+            package_path,
+            q,
+            link,
+            json,
+        } => {
+            let values = parse_joint_values(&q)?;
+            let report = urdf_report(&file, &package_path, &values, link.as_deref())?;
+            for warning in &report.warnings {
+                eprintln!("warning: {warning}");
+            }
+            if json {
+                println!("{:#}", report.json);
+            } else {
+                print!("{}", report.text);
+            }
+        }
+        Command::Objects { export } => {
+            print!("{}", objects_table());
+            if let Some(dir) = export {
+                let n = export_meshes(&dir)?;
+                println!("\nwrote {n} meshes to {}", dir.display());
+            }
+        }
+        Command::Simulate {
+            seconds,
+            seed,
+            objects,
+            split,
+            urdf,
+            package_path,
+            q,
+            json,
+        } => {
+            let options = SimulateOptions {
+                urdf: urdf.unwrap_or_else(default_fetch_urdf),
+                package_dirs: package_path,
+                joint_values: parse_joint_values(&q)?,
+                seconds,
+                seed,
+                objects,
+                split: match split {
+                    SplitArg::Train => Split::Train,
+                    SplitArg::Test => Split::Test,
+                },
+            };
+            let report = simulate(&options)?;
+            for warning in &report.warnings {
+                eprintln!("warning: {warning}");
+            }
+            if json {
+                println!("{:#}", serde_json::json!(report));
+            } else {
+                println!(
+                    "{} steps ({:.2} s simulated) in {:.2} s wall: {:.1} µs per step, {:.1}× real time",
+                    report.steps,
+                    report.sim_secs,
+                    report.wall_secs,
+                    report.step_micros,
+                    report.sim_secs / report.wall_secs.max(1e-9)
+                );
+                for (name, p, tilt) in &report.objects {
+                    println!(
+                        "  {name:<14} at [{:.3} {:.3} {:.3}] m, tilt {tilt:.1}°",
+                        p[0], p[1], p[2]
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error}");
+            ExitCode::from(2)
+        }
+    }
+}

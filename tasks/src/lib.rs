@@ -1,1 +1,18 @@
-//! placeholder
+//! The commands of clearbench: each wires the simulator, the robot and (later) perception.
+//!
+//! - [`urdf_report`]: the tree and link poses of a URDF (`clearbench urdf`).
+//! - [`objects_table`], [`export_meshes`]: the transparent object library (`clearbench objects`).
+//! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
+//!
+//! Errors are [`TaskError`]s caused by the user's input; the binary prints them on one line
+//! and exits with code 2.
+
+mod error;
+mod objects_info;
+mod simulate;
+mod urdf_info;
+
+pub use error::TaskError;
+pub use objects_info::{export_meshes, objects_table};
+pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
+pub use urdf_info::{UrdfReport, parse_joint_values, urdf_report};

@@ -1,0 +1,116 @@
+//! Bad input to `clearbench urdf` and `simulate` gives one clear line naming the culprit and
+//! exit code 2, never a panic.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn fetch() -> String {
+    repo().join("assets/robots/fetch/fetch.urdf").display().to_string()
+}
+
+/// Runs clearbench; returns (exit code, stderr).
+fn clearbench(args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_clearbench"))
+        .args(args)
+        .env_remove("ROS_PACKAGE_PATH")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run clearbench: {e}"));
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn assert_one_line_error(args: &[&str], culprit: &str) {
+    let (code, stderr) = clearbench(args);
+    assert_eq!(code, Some(2), "{args:?}: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{args:?} printed {lines:#?}");
+    assert!(lines[0].contains(culprit), "{args:?}: `{}` does not name `{culprit}`", lines[0]);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+fn temp_file(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("clearbench-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    path
+}
+
+#[test]
+fn malformed_xml_names_the_file() {
+    let bad = temp_file("broken.urdf", "<robot name=\"x\"><link name=\"a\"></robot");
+    assert_one_line_error(&["urdf", &bad.display().to_string()], "broken.urdf");
+}
+
+#[test]
+fn missing_file_names_the_file() {
+    assert_one_line_error(&["urdf", "/nonexistent/robot.urdf"], "/nonexistent/robot.urdf");
+}
+
+#[test]
+fn unknown_joint_names_the_joint() {
+    assert_one_line_error(&["urdf", &fetch(), "--q", "elbow_joint=0.1"], "elbow_joint");
+}
+
+#[test]
+fn value_outside_limits_names_joint_and_value() {
+    assert_one_line_error(&["urdf", &fetch(), "--q", "shoulder_lift_joint=2.5"], "shoulder_lift_joint");
+    assert_one_line_error(&["urdf", &fetch(), "--q", "shoulder_lift_joint=2.5"], "2.5");
+}
+
+#[test]
+fn nan_value_names_the_joint() {
+    assert_one_line_error(&["urdf", &fetch(), "--q", "elbow_flex_joint=NaN"], "elbow_flex_joint");
+    assert_one_line_error(&["urdf", &fetch(), "--q", "elbow_flex_joint=abc"], "elbow_flex_joint=abc");
+}
+
+#[test]
+fn unresolvable_package_names_the_uri() {
+    let urdf = temp_file(
+        "pkg.urdf",
+        r#"<robot name="r"><link name="a"><collision><geometry>
+           <mesh filename="package://no_such_pkg/meshes/a.stl"/></geometry></collision></link></robot>"#,
+    );
+    assert_one_line_error(&["urdf", &urdf.display().to_string()], "package://no_such_pkg/meshes/a.stl");
+}
+
+#[test]
+fn unknown_link_names_the_link() {
+    assert_one_line_error(&["urdf", &fetch(), "--link", "hand_link"], "hand_link");
+}
+
+#[test]
+fn bad_simulate_values_name_the_flag() {
+    assert_one_line_error(&["simulate", "--seconds", "NaN"], "--seconds");
+    assert_one_line_error(&["simulate", "--objects", "7"], "--objects");
+}
+
+#[test]
+fn manufacturer_urdf_loads_with_warnings_and_json_has_every_link() {
+    let reference = repo().join("../shared/reference");
+    let out = Command::new(env!("CARGO_BIN_EXE_clearbench"))
+        .args([
+            "urdf",
+            &reference.join("fetch_description/robots/fetch.urdf").display().to_string(),
+            "--package-path",
+            &reference.display().to_string(),
+            "--q",
+            "shoulder_pan_joint=-0.5",
+            "--json",
+        ])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(out.status.code(), Some(0));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("warning:") && stderr.contains(".dae"), "{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("not JSON: {e}"));
+    let links = json["links"].as_array().map_or(0, Vec::len);
+    assert_eq!(links, 26, "the manufacturer's Fetch has 26 links");
+    let link = &json["links"][0];
+    assert!(link["name"].is_string() && link["position"].as_array().map(Vec::len) == Some(3));
+    assert_eq!(link["quaternion"].as_array().map(Vec::len), Some(4));
+}
