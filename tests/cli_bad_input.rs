@@ -9,7 +9,10 @@ fn repo() -> PathBuf {
 }
 
 fn fetch() -> String {
-    repo().join("assets/robots/fetch/fetch.urdf").display().to_string()
+    repo()
+        .join("assets/robots/fetch/fetch.urdf")
+        .display()
+        .to_string()
 }
 
 /// Runs clearbench; returns (exit code, stderr).
@@ -19,7 +22,10 @@ fn clearbench(args: &[&str]) -> (Option<i32>, String) {
         .env_remove("ROS_PACKAGE_PATH")
         .output()
         .unwrap_or_else(|e| panic!("cannot run clearbench: {e}"));
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 fn assert_one_line_error(args: &[&str], culprit: &str) {
@@ -27,7 +33,11 @@ fn assert_one_line_error(args: &[&str], culprit: &str) {
     assert_eq!(code, Some(2), "{args:?}: {stderr}");
     let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 1, "{args:?} printed {lines:#?}");
-    assert!(lines[0].contains(culprit), "{args:?}: `{}` does not name `{culprit}`", lines[0]);
+    assert!(
+        lines[0].contains(culprit),
+        "{args:?}: `{}` does not name `{culprit}`",
+        lines[0]
+    );
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
@@ -47,7 +57,10 @@ fn malformed_xml_names_the_file() {
 
 #[test]
 fn missing_file_names_the_file() {
-    assert_one_line_error(&["urdf", "/nonexistent/robot.urdf"], "/nonexistent/robot.urdf");
+    assert_one_line_error(
+        &["urdf", "/nonexistent/robot.urdf"],
+        "/nonexistent/robot.urdf",
+    );
 }
 
 #[test]
@@ -57,14 +70,23 @@ fn unknown_joint_names_the_joint() {
 
 #[test]
 fn value_outside_limits_names_joint_and_value() {
-    assert_one_line_error(&["urdf", &fetch(), "--q", "shoulder_lift_joint=2.5"], "shoulder_lift_joint");
+    assert_one_line_error(
+        &["urdf", &fetch(), "--q", "shoulder_lift_joint=2.5"],
+        "shoulder_lift_joint",
+    );
     assert_one_line_error(&["urdf", &fetch(), "--q", "shoulder_lift_joint=2.5"], "2.5");
 }
 
 #[test]
 fn nan_value_names_the_joint() {
-    assert_one_line_error(&["urdf", &fetch(), "--q", "elbow_flex_joint=NaN"], "elbow_flex_joint");
-    assert_one_line_error(&["urdf", &fetch(), "--q", "elbow_flex_joint=abc"], "elbow_flex_joint=abc");
+    assert_one_line_error(
+        &["urdf", &fetch(), "--q", "elbow_flex_joint=NaN"],
+        "elbow_flex_joint",
+    );
+    assert_one_line_error(
+        &["urdf", &fetch(), "--q", "elbow_flex_joint=abc"],
+        "elbow_flex_joint=abc",
+    );
 }
 
 #[test]
@@ -74,7 +96,10 @@ fn unresolvable_package_names_the_uri() {
         r#"<robot name="r"><link name="a"><collision><geometry>
            <mesh filename="package://no_such_pkg/meshes/a.stl"/></geometry></collision></link></robot>"#,
     );
-    assert_one_line_error(&["urdf", &urdf.display().to_string()], "package://no_such_pkg/meshes/a.stl");
+    assert_one_line_error(
+        &["urdf", &urdf.display().to_string()],
+        "package://no_such_pkg/meshes/a.stl",
+    );
 }
 
 #[test]
@@ -94,7 +119,10 @@ fn manufacturer_urdf_loads_with_warnings_and_json_has_every_link() {
     let out = Command::new(env!("CARGO_BIN_EXE_clearbench"))
         .args([
             "urdf",
-            &reference.join("fetch_description/robots/fetch.urdf").display().to_string(),
+            &reference
+                .join("fetch_description/robots/fetch.urdf")
+                .display()
+                .to_string(),
             "--package-path",
             &reference.display().to_string(),
             "--q",
@@ -105,7 +133,10 @@ fn manufacturer_urdf_loads_with_warnings_and_json_has_every_link() {
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(out.status.code(), Some(0));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("warning:") && stderr.contains(".dae"), "{stderr}");
+    assert!(
+        stderr.contains("warning:") && stderr.contains(".dae"),
+        "{stderr}"
+    );
     let json: serde_json::Value =
         serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("not JSON: {e}"));
     let links = json["links"].as_array().map_or(0, Vec::len);

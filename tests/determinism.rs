@@ -9,7 +9,8 @@ fn run(seed: u64) -> Result<Vec<u8>, Box<dyn std::error::Error>> {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let model = doc.model()?;
-    let q0 = model.configuration_from_named([("torso_lift_joint", 0.1), ("elbow_flex_joint", 0.5)])?;
+    let q0 =
+        model.configuration_from_named([("torso_lift_joint", 0.1), ("elbow_flex_joint", 0.5)])?;
     let objects = ["water_cup_09", "wine_cup_10", "bowl_09"]
         .map(|name| ObjectPlacement {
             instance: name.into(),

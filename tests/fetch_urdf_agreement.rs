@@ -31,18 +31,26 @@ fn our_fetch_matches_the_manufacturers_kinematics() -> Result<(), Box<dyn std::e
         .map(|l| l.name.as_str())
         .filter(|name| ours.link_id(name).is_ok())
         .collect();
-    assert_eq!(shared_links.len(), theirs.links.len(), "our URDF has every link");
+    assert_eq!(
+        shared_links.len(),
+        theirs.links.len(),
+        "our URDF has every link"
+    );
     assert_eq!(ours.n_dof(), theirs.n_dof());
 
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
-    let (mut data_ours, mut data_theirs) = (KinematicsData::new(&ours), KinematicsData::new(&theirs));
+    let (mut data_ours, mut data_theirs) =
+        (KinematicsData::new(&ours), KinematicsData::new(&theirs));
     let mut worst = (0.0f64, 0.0f64);
     for _ in 0..32 {
         // Sample by joint name in the manufacturer's model; continuous joints in [-π, π].
         let mut q_theirs = DVector::zeros(theirs.n_dof());
         let mut named = Vec::new();
         for (k, joint) in theirs.movable_joints().enumerate() {
-            let (lo, hi) = (joint.lower.max(-std::f64::consts::PI), joint.upper.min(std::f64::consts::PI));
+            let (lo, hi) = (
+                joint.lower.max(-std::f64::consts::PI),
+                joint.upper.min(std::f64::consts::PI),
+            );
             q_theirs[k] = rng.random_range(lo..=hi);
             named.push((joint.name.as_str(), q_theirs[k]));
         }

@@ -45,7 +45,10 @@ fn fifty_spheres_stay_inside_every_cup() -> Result<(), Box<dyn std::error::Error
         }
         let up = world_from_object.rotation * nalgebra::Vector3::z();
         let tilt_deg = up.angle(&nalgebra::Vector3::z()).to_degrees();
-        println!("{}: {outside} of {SPHERES} outside, tilt {tilt_deg:.2} deg", spec.name);
+        println!(
+            "{}: {outside} of {SPHERES} outside, tilt {tilt_deg:.2} deg",
+            spec.name
+        );
         if outside > 0 {
             failures.push(format!("{}: {outside} spheres outside", spec.name));
         }

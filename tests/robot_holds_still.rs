@@ -7,7 +7,8 @@ use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::{SimWorld, TIMESTEP_SECS, WorldSpec};
 
 #[test]
-fn gripper_drifts_less_than_a_millimetre_in_ten_seconds() -> Result<(), Box<dyn std::error::Error>> {
+fn gripper_drifts_less_than_a_millimetre_in_ten_seconds() -> Result<(), Box<dyn std::error::Error>>
+{
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let model = doc.model()?;
@@ -36,9 +37,8 @@ fn gripper_drifts_less_than_a_millimetre_in_ten_seconds() -> Result<(), Box<dyn 
     let mut worst = 0.0f64;
     for _ in 0..steps {
         world.step();
-        let drift = (world.link_pose("gripper_link")?.translation.vector
-            - start.translation.vector)
-            .norm();
+        let drift =
+            (world.link_pose("gripper_link")?.translation.vector - start.translation.vector).norm();
         worst = worst.max(drift);
     }
     println!("largest gripper drift over 10 s: {:.4} mm", worst * 1e3);

@@ -20,7 +20,9 @@ pub fn gravity_torques(
         .iter()
         .zip(&data.world_from_link)
         .map(|(link, world_from_link)| {
-            (world_from_link * link.link_from_inertial).translation.vector
+            (world_from_link * link.link_from_inertial)
+                .translation
+                .vector
         })
         .collect();
     let mut tau = DVector::zeros(model.n_dof());
@@ -69,7 +71,12 @@ mod tests {
         })?;
         let model = RobotModel::from_urdf(&robot, "<string>")?;
         let mut data = KinematicsData::new(&model);
-        forward_kinematics(&model, &Isometry3::identity(), &model.zero_configuration(), &mut data);
+        forward_kinematics(
+            &model,
+            &Isometry3::identity(),
+            &model.zero_configuration(),
+            &mut data,
+        );
         let tau = gravity_torques(&model, &data, &Vector3::new(0.0, 0.0, -9.81));
         // Rotating about +y lowers +x: holding needs -(2·0.5 + 1·1)·g about y.
         assert!((tau[0] + 2.0 * 9.81).abs() < 1e-9, "{tau}");

@@ -214,7 +214,12 @@ impl RobotModel {
                     )));
                 }
             };
-            let numbers = [j.limit.lower, j.limit.upper, j.limit.effort, j.limit.velocity];
+            let numbers = [
+                j.limit.lower,
+                j.limit.upper,
+                j.limit.effort,
+                j.limit.velocity,
+            ];
             if !all_finite(&numbers)
                 || !all_finite(&j.origin.xyz.0)
                 || !all_finite(&j.origin.rpy.0)

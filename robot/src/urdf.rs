@@ -93,7 +93,9 @@ impl UrdfDocument {
             );
             for collision in &mut link.collision {
                 let (origin, geometry, what) = &inertia_fallback;
-                if let Some((uri, path)) = resolve_mesh(&mut collision.geometry, base_dir, packages)? {
+                if let Some((uri, path)) =
+                    resolve_mesh(&mut collision.geometry, base_dir, packages)?
+                {
                     collision.origin = origin.clone();
                     collision.geometry = geometry.clone();
                     warnings.push(UrdfWarning::MissingMesh {
@@ -108,7 +110,13 @@ impl UrdfDocument {
             let visual_fallback = link
                 .collision
                 .first()
-                .map(|c| (c.origin.clone(), c.geometry.clone(), "the collision geometry"))
+                .map(|c| {
+                    (
+                        c.origin.clone(),
+                        c.geometry.clone(),
+                        "the collision geometry",
+                    )
+                })
                 .unwrap_or(inertia_fallback);
             for visual in &mut link.visual {
                 let (origin, geometry, what) = &visual_fallback;
@@ -197,7 +205,12 @@ mod tests {
             <visual><geometry><mesh filename="missing.dae"/></geometry></visual>
             <collision><geometry><mesh filename="missing.stl"/></geometry></collision>
             </link></robot>"#;
-        let doc = UrdfDocument::parse(xml, "<string>", Path::new("/nowhere"), &PackagePath::default())?;
+        let doc = UrdfDocument::parse(
+            xml,
+            "<string>",
+            Path::new("/nowhere"),
+            &PackagePath::default(),
+        )?;
         assert_eq!(doc.warnings.len(), 2);
         let link = &doc.robot.links[0];
         assert!(matches!(link.collision[0].geometry, Geometry::Box { .. }));
@@ -208,7 +221,12 @@ mod tests {
 
     #[test]
     fn malformed_xml_is_a_parse_error() {
-        let err = UrdfDocument::parse("<robot name=", "bad.urdf", Path::new("."), &PackagePath::default());
+        let err = UrdfDocument::parse(
+            "<robot name=",
+            "bad.urdf",
+            Path::new("."),
+            &PackagePath::default(),
+        );
         assert!(matches!(err, Err(RobotError::Parse { ref origin, .. }) if origin == "bad.urdf"));
     }
 }

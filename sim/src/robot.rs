@@ -219,7 +219,9 @@ impl SimRobot {
         let current = self.joint_positions(multibodies);
         for (k, d) in self.dofs.iter().enumerate() {
             if let Some((mb, link_id)) = multibodies.get_mut(d.handle) {
-                let Some(link) = mb.link(link_id) else { continue };
+                let Some(link) = mb.link(link_id) else {
+                    continue;
+                };
                 let assembly = link.assembly_id();
                 let mut displacement = vec![0.0; mb.ndofs()];
                 displacement[assembly] = (q[k] - current[k]) as Real;
@@ -228,18 +230,24 @@ impl SimRobot {
             }
         }
         self.set_joint_velocities_zero(multibodies);
-        if let Some(d) = self.dofs.first() {
-            if let Some((mb, _)) = multibodies.get_mut(d.handle) {
-                mb.forward_kinematics(bodies, true);
-                mb.update_rigid_bodies(bodies, true);
-            }
+        if let Some((mb, _)) = self
+            .dofs
+            .first()
+            .and_then(|d| multibodies.get_mut(d.handle))
+        {
+            mb.forward_kinematics(bodies, true);
+            mb.update_rigid_bodies(bodies, true);
         }
         self.command = q.clone();
         Ok(())
     }
 
     fn set_joint_velocities_zero(&self, multibodies: &mut MultibodyJointSet) {
-        if let Some((mb, _)) = self.dofs.first().and_then(|d| multibodies.get_mut(d.handle)) {
+        if let Some((mb, _)) = self
+            .dofs
+            .first()
+            .and_then(|d| multibodies.get_mut(d.handle))
+        {
             mb.generalized_velocity_mut().fill(0.0);
         }
     }
@@ -284,13 +292,22 @@ impl SimRobot {
         forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
         let hold = gravity_torques(&self.model, &self.scratch, gravity);
         for (k, d) in self.dofs.iter().enumerate() {
-            let Some((mb, link_id)) = multibodies.get_mut(d.handle) else { continue };
-            let Some(link) = mb.link_mut(link_id) else { continue };
+            let Some((mb, link_id)) = multibodies.get_mut(d.handle) else {
+                continue;
+            };
+            let Some(link) = mb.link_mut(link_id) else {
+                continue;
+            };
             let target = self.command[k] + hold[k] / d.stiffness;
             link.joint
                 .data
                 .set_motor_model(d.axis, MotorModel::ForceBased)
-                .set_motor_position(d.axis, target as Real, d.stiffness as Real, d.damping as Real)
+                .set_motor_position(
+                    d.axis,
+                    target as Real,
+                    d.stiffness as Real,
+                    d.damping as Real,
+                )
                 .set_motor_max_force(d.axis, d.max_effort as Real);
         }
     }
@@ -316,10 +333,8 @@ impl SimRobot {
         let world_from_ancestor = self.link_bodies[ancestor]
             .and_then(|h| bodies.get(h))
             .map(|b| isometry_from_pose(b.position()));
-        if ancestor == link {
-            if let Some(pose) = world_from_ancestor {
-                return Ok(pose);
-            }
+        if let (true, Some(pose)) = (ancestor == link, world_from_ancestor) {
+            return Ok(pose);
         }
         let q = self.joint_positions(multibodies);
         forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);

@@ -130,16 +130,24 @@ impl SimWorld {
             .physics
             .bodies
             .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
-        world.insert_collider(ColliderBuilder::cuboid(10.0, 10.0, 0.05).friction(0.8), floor);
+        world.insert_collider(
+            ColliderBuilder::cuboid(10.0, 10.0, 0.05).friction(0.8),
+            floor,
+        );
         world.bodies.insert("floor".into(), floor);
 
         if let Some(table) = &spec.table {
             let [sx, sy, sz] = table.size_m;
             let [cx, cy] = table.centre_xy_m;
-            let body = world.physics.bodies.insert(
-                RigidBodyBuilder::fixed()
-                    .translation(Vector::new(cx as Real, cy as Real, (sz / 2.0) as Real)),
-            );
+            let body =
+                world
+                    .physics
+                    .bodies
+                    .insert(RigidBodyBuilder::fixed().translation(Vector::new(
+                        cx as Real,
+                        cy as Real,
+                        (sz / 2.0) as Real,
+                    )));
             world.insert_collider(
                 ColliderBuilder::cuboid((sx / 2.0) as Real, (sy / 2.0) as Real, (sz / 2.0) as Real)
                     .friction(table.friction as Real),
@@ -305,7 +313,9 @@ impl SimWorld {
         let rim_inner = model.inner_radius_at(model.rim_z() - 1e-4);
         while names.len() < count {
             let wall = if z < model.rim_z() {
-                model.inner_radius_at(z - radius_m).min(model.inner_radius_at(z + radius_m))
+                model
+                    .inner_radius_at(z - radius_m)
+                    .min(model.inner_radius_at(z + radius_m))
             } else {
                 rim_inner
             };
@@ -322,7 +332,8 @@ impl SimWorld {
                         rng.random_range(-2e-4..2e-4),
                         0.0,
                     );
-                    let p = world_from_object * nalgebra::Point3::from(Vector3::new(x, y, z) + jitter);
+                    let p =
+                        world_from_object * nalgebra::Point3::from(Vector3::new(x, y, z) + jitter);
                     let name = format!("liquid_{:04}", self.liquid_count());
                     let body = self.physics.bodies.insert(
                         RigidBodyBuilder::dynamic()
@@ -345,7 +356,10 @@ impl SimWorld {
     }
 
     fn liquid_count(&self) -> usize {
-        self.bodies.keys().filter(|k| k.starts_with("liquid_")).count()
+        self.bodies
+            .keys()
+            .filter(|k| k.starts_with("liquid_"))
+            .count()
     }
 
     /// Advances the simulation by one [`TIMESTEP_SECS`]: motors first, then physics.

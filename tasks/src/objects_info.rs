@@ -10,7 +10,15 @@ use crate::TaskError;
 pub fn objects_table() -> String {
     let mut out = format!(
         "{:<14} {:<10} {:<6} {:<8} {:>5} {:>9} {:>9} {:>9} {:>10}\n",
-        "instance", "category", "split", "material", "IOR", "width cm", "height cm", "mass g", "volume ml"
+        "instance",
+        "category",
+        "split",
+        "material",
+        "IOR",
+        "width cm",
+        "height cm",
+        "mass g",
+        "volume ml"
     );
     for spec in library() {
         let o = ObjectModel::new(&spec);
@@ -47,7 +55,8 @@ pub fn objects_table() -> String {
 
 /// Writes every instance's mesh as `NAME.obj` into `dir`.
 pub fn export_meshes(dir: &Path) -> Result<usize, TaskError> {
-    let io = |e: std::io::Error| TaskError::Usage(format!("cannot write to {}: {e}", dir.display()));
+    let io =
+        |e: std::io::Error| TaskError::Usage(format!("cannot write to {}: {e}", dir.display()));
     std::fs::create_dir_all(dir).map_err(io)?;
     let specs = library();
     for spec in &specs {

@@ -68,9 +68,8 @@ pub fn simulate(options: &SimulateOptions) -> Result<SimulateReport, TaskError> 
     let doc = UrdfDocument::load(&options.urdf, &packages)?;
     let mut warnings: Vec<String> = doc.warnings.iter().map(ToString::to_string).collect();
     let model = doc.model()?;
-    let q0 = model.configuration_from_named(
-        options.joint_values.iter().map(|(n, v)| (n.as_str(), *v)),
-    )?;
+    let q0 = model
+        .configuration_from_named(options.joint_values.iter().map(|(n, v)| (n.as_str(), *v)))?;
     // Deterministic choice: one instance per category in turn, rotated by the seed.
     let candidates: Vec<_> = library()
         .into_iter()
@@ -78,7 +77,8 @@ pub fn simulate(options: &SimulateOptions) -> Result<SimulateReport, TaskError> 
         .collect();
     let objects = (0..options.objects)
         .map(|k| {
-            let index = (options.seed as usize).wrapping_mul(7).wrapping_add(k * 5) % candidates.len();
+            let index =
+                (options.seed as usize).wrapping_mul(7).wrapping_add(k * 5) % candidates.len();
             ObjectPlacement {
                 instance: candidates[index].name.clone(),
                 world_from_object: None,
@@ -109,14 +109,22 @@ pub fn simulate(options: &SimulateOptions) -> Result<SimulateReport, TaskError> 
             let pose = world.body_pose(name)?;
             let up = pose.rotation * nalgebra::Vector3::z();
             let p = pose.translation.vector;
-            Ok((name.clone(), [p.x, p.y, p.z], up.angle(&nalgebra::Vector3::z()).to_degrees()))
+            Ok((
+                name.clone(),
+                [p.x, p.y, p.z],
+                up.angle(&nalgebra::Vector3::z()).to_degrees(),
+            ))
         })
         .collect::<Result<Vec<_>, TaskError>>()?;
     Ok(SimulateReport {
         steps,
         sim_secs: world.time_secs(),
         wall_secs,
-        step_micros: if steps > 0 { wall_secs * 1e6 / steps as f64 } else { 0.0 },
+        step_micros: if steps > 0 {
+            wall_secs * 1e6 / steps as f64
+        } else {
+            0.0
+        },
         objects,
         warnings,
     })

@@ -13,11 +13,14 @@ pub fn parse_joint_values(values: &[String]) -> Result<Vec<(String, f64)>, TaskE
         .iter()
         .map(|v| {
             let (name, value) = v.split_once('=').ok_or_else(|| {
-                TaskError::Usage(format!("--q `{v}`: expected NAME=VALUE (radians or metres)"))
+                TaskError::Usage(format!(
+                    "--q `{v}`: expected NAME=VALUE (radians or metres)"
+                ))
             })?;
-            let parsed: f64 = value.trim().parse().map_err(|_| {
-                TaskError::Usage(format!("--q `{v}`: `{value}` is not a number"))
-            })?;
+            let parsed: f64 = value
+                .trim()
+                .parse()
+                .map_err(|_| TaskError::Usage(format!("--q `{v}`: `{value}` is not a number")))?;
             Ok((name.trim().to_owned(), parsed))
         })
         .collect()
@@ -53,7 +56,8 @@ pub fn urdf_report(
     forward_kinematics(&model, &Isometry3::identity(), &q, &mut data);
 
     let mut text = String::new();
-    text.push_str(&format!("robot `{}`: {} links, {} joints ({} movable)\n",
+    text.push_str(&format!(
+        "robot `{}`: {} links, {} joints ({} movable)\n",
         model.name,
         model.links.len(),
         model.joints.len(),
@@ -71,7 +75,8 @@ pub fn urdf_report(
             } else {
                 String::new()
             };
-            out.push_str(&format!("{}└─ {} ({}{}) → {}\n",
+            out.push_str(&format!(
+                "{}└─ {} ({}{}) → {}\n",
                 "   ".repeat(depth),
                 joint.name,
                 joint.kind.as_str(),
@@ -83,13 +88,18 @@ pub fn urdf_report(
     }
     text.push_str(&format!("{}\n", model.links[model.root].name));
     walk(&model, model.root, 0, &mut text);
-    text.push_str(&format!("\nworld_from_link (position m, quaternion x y z w):\n"));
+    text.push_str(
+        "
+world_from_link (position m, quaternion x y z w):
+",
+    );
     let mut links_json = Vec::new();
     for &l in &selected {
         let pose = data.world_from_link[l];
         let p = pose.translation.vector;
         let r = pose.rotation.quaternion();
-        text.push_str(&format!("  {:<34} [{:>9.5} {:>9.5} {:>9.5}]  [{:>8.5} {:>8.5} {:>8.5} {:>8.5}]\n",
+        text.push_str(&format!(
+            "  {:<34} [{:>9.5} {:>9.5} {:>9.5}]  [{:>8.5} {:>8.5} {:>8.5} {:>8.5}]\n",
             model.links[l].name, p.x, p.y, p.z, r.i, r.j, r.k, r.w
         ));
         links_json.push(serde_json::json!({

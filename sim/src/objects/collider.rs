@@ -10,7 +10,6 @@
 //! the wall's corner points) sink 2–7 mm into them and leak through a 3 mm wall, and a bowl
 //! standing on stacked cylinder slices slowly rocks over; box contacts do neither.
 
-
 use std::f64::consts::TAU;
 
 use super::profile::Profile;
@@ -95,9 +94,7 @@ pub fn convex_pieces(
         for s in 0..sectors {
             let a = TAU * (s as f64 + 0.5) / sectors as f64;
             let (radial, tangent) = ([a.cos(), a.sin(), 0.0], [-a.sin(), a.cos(), 0.0]);
-            let along_r = |v: [f64; 2]| {
-                [v[0] * radial[0], v[0] * radial[1], v[1]]
-            };
+            let along_r = |v: [f64; 2]| [v[0] * radial[0], v[0] * radial[1], v[1]];
             pieces.push(BoxPiece {
                 centre: [mid[0] * radial[0], mid[0] * radial[1], mid[1] + z_offset],
                 axes: [along_r(n), tangent, along_r(d)],
@@ -149,7 +146,11 @@ fn push_disc(pieces: &mut Vec<BoxPiece>, radius: f64, z0: f64, z1: f64, sectors:
         let a = TAU * k as f64 / n as f64;
         let radial = [a.cos(), a.sin(), 0.0];
         pieces.push(BoxPiece {
-            centre: [0.5 * radius * radial[0], 0.5 * radius * radial[1], 0.5 * (z0 + z1)],
+            centre: [
+                0.5 * radius * radial[0],
+                0.5 * radius * radial[1],
+                0.5 * (z0 + z1),
+            ],
             axes: [radial, [-a.sin(), a.cos(), 0.0], [0.0, 0.0, 1.0]],
             half_extents: [0.5 * radius, half_width, 0.5 * (z1 - z0)],
         });

@@ -3,7 +3,9 @@
 use super::profile::{Profile, sample};
 
 /// The ClearPose object categories clearbench simulates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Category {
     /// An open bowl with a low foot ring.
@@ -210,10 +212,14 @@ impl Shape {
                     [stem_radius, foot_thickness + 0.25 * stem_height.min(0.01)],
                     [stem_radius, base],
                 ];
-                outer.extend(sample(CURVE_SAMPLES, |u| {
-                    let z = base + bowl_height * u.powf(0.8);
-                    [r_at(z), z]
-                }).into_iter().skip(1));
+                outer.extend(
+                    sample(CURVE_SAMPLES, |u| {
+                        let z = base + bowl_height * u.powf(0.8);
+                        [r_at(z), z]
+                    })
+                    .into_iter()
+                    .skip(1),
+                );
                 let floor = base + bottom;
                 let mut inner: Vec<[f64; 2]> = sample(CURVE_SAMPLES, |u| {
                     let z = floor + (top - floor) * (1.0 - u).powf(1.25);

@@ -80,7 +80,8 @@ impl ObjectModel {
 
     /// Inner radius at canonical height `z`, m (0 below the floor).
     pub fn inner_radius_at(&self, z: f64) -> f64 {
-        self.profile.inner_radius_at(z + self.profile.height() / 2.0)
+        self.profile
+            .inner_radius_at(z + self.profile.height() / 2.0)
     }
 }
 
@@ -127,9 +128,21 @@ mod tests {
                 Category::WaterCup => ((0.06, 0.09), (0.08, 0.14)),
                 Category::WineCup => ((0.065, 0.09), (0.14, 0.21)),
             };
-            assert!(w >= w_range.0 - 1e-9 && w <= w_range.1 + 1e-9, "{}: width {w}", spec.name);
-            assert!(h >= h_range.0 - 1e-9 && h <= h_range.1 + 1e-9, "{}: height {h}", spec.name);
-            assert!(o.mesh.is_watertight(), "{} mesh is not watertight", spec.name);
+            assert!(
+                w >= w_range.0 - 1e-9 && w <= w_range.1 + 1e-9,
+                "{}: width {w}",
+                spec.name
+            );
+            assert!(
+                h >= h_range.0 - 1e-9 && h <= h_range.1 + 1e-9,
+                "{}: height {h}",
+                spec.name
+            );
+            assert!(
+                o.mesh.is_watertight(),
+                "{} mesh is not watertight",
+                spec.name
+            );
             assert!(o.volume_m3() > 0.0, "{} has outward normals", spec.name);
             assert!(o.capacity_m3() > 5e-5, "{} holds at least 50 ml", spec.name);
             // Canonical frame: the bounding box is centred on the origin.
@@ -141,7 +154,11 @@ mod tests {
                 }
             }
             for k in 0..3 {
-                assert!((lo[k] + hi[k]).abs() < 1e-6, "{} axis {k} not centred", spec.name);
+                assert!(
+                    (lo[k] + hi[k]).abs() < 1e-6,
+                    "{} axis {k} not centred",
+                    spec.name
+                );
             }
         }
     }
@@ -150,7 +167,12 @@ mod tests {
     fn meshes_are_byte_identical_for_the_same_parameters() {
         for spec in library() {
             let a = ObjectModel::new(&spec).mesh.to_bytes();
-            let b = revolve(&spec.shape.profile(), MESH_SEGMENTS, -spec.shape.profile().height() / 2.0).to_bytes();
+            let b = revolve(
+                &spec.shape.profile(),
+                MESH_SEGMENTS,
+                -spec.shape.profile().height() / 2.0,
+            )
+            .to_bytes();
             assert_eq!(a, b, "{}", spec.name);
         }
     }

@@ -127,10 +127,12 @@ impl TriangleMesh {
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut bytes = Vec::with_capacity(self.vertices.len() * 12 + self.triangles.len() * 12);
         for v in &self.vertices {
-            v.iter().for_each(|x| bytes.extend_from_slice(&x.to_le_bytes()));
+            v.iter()
+                .for_each(|x| bytes.extend_from_slice(&x.to_le_bytes()));
         }
         for t in &self.triangles {
-            t.iter().for_each(|i| bytes.extend_from_slice(&i.to_le_bytes()));
+            t.iter()
+                .for_each(|i| bytes.extend_from_slice(&i.to_le_bytes()));
         }
         bytes
     }
@@ -152,7 +154,12 @@ impl TriangleMesh {
 ///
 /// Profile points on the axis (`r = 0`) become single pole vertices, so the mesh is closed.
 pub fn revolve(profile: &Profile, segments: usize, z_offset: f64) -> TriangleMesh {
-    let ring: Vec<[f64; 2]> = profile.outer.iter().chain(&profile.inner).copied().collect();
+    let ring: Vec<[f64; 2]> = profile
+        .outer
+        .iter()
+        .chain(&profile.inner)
+        .copied()
+        .collect();
     let mut vertices = Vec::new();
     // First vertex index of each profile point: a pole has one vertex, a ring `segments`.
     let mut first = Vec::with_capacity(ring.len());
@@ -223,7 +230,10 @@ mod tests {
         let exact = pi * 0.04f64.powi(2) * 0.1 - pi * 0.037f64.powi(2) * 0.09;
         let v = mesh.volume();
         // A 96-gon underestimates a circle's area by about 0.07 %.
-        assert!(v > 0.0 && (v - exact).abs() / exact < 2e-3, "{v} vs {exact}");
+        assert!(
+            v > 0.0 && (v - exact).abs() / exact < 2e-3,
+            "{v} vs {exact}"
+        );
         let capacity = tube().capacity();
         assert!((capacity - pi * 0.037f64.powi(2) * 0.09).abs() < 1e-12);
     }
