@@ -1,5 +1,5 @@
 //! Every container instance holds liquid: 50 water spheres of 4.5 mm radius dropped into it
-//! stay inside after 3 s of simulation.
+//! stay inside after 3 s of simulation, and the container stays upright on the table.
 
 use clearbench_sim::objects::library;
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
@@ -51,6 +51,9 @@ fn fifty_spheres_stay_inside_every_cup() -> Result<(), Box<dyn std::error::Error
         );
         if outside > 0 {
             failures.push(format!("{}: {outside} spheres outside", spec.name));
+        }
+        if tilt_deg > 2.0 {
+            failures.push(format!("{}: tilted {tilt_deg:.1} deg", spec.name));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

@@ -111,6 +111,10 @@ impl SimWorld {
     pub fn new(spec: WorldSpec, seed: u64) -> Result<Self, SimError> {
         let mut physics = PhysicsWorld::new();
         physics.integration_parameters.dt = TIMESTEP_SECS as Real;
+        // Rapier merges the per-piece manifolds of a compound into at most four points per
+        // contact plane; for a cup made of hundreds of boxes it keeps speculative points and
+        // drops the supporting ones, and a bowl sinks 8 mm into the table and rocks over.
+        physics.integration_parameters.contact_clustering = false;
         let gravity = Vector3::new(0.0, 0.0, -GRAVITY_M_S2);
         physics.gravity = vector(&gravity);
         let mut world = Self {

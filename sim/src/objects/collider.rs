@@ -3,12 +3,14 @@
 //! A dynamic triangle mesh has no inside, so cups are compounds of convex pieces instead:
 //! - the wall, cut into angular sectors and height bands, each piece a thin oriented box
 //!   along the wall's mid-surface, as thick as the wall and as wide as the sector's outer chord;
-//! - the solid below the inside floor (bottom, stem, foot), as disc slices, each a fan of
-//!   radial boxes as wide as the profile at the slice's wider end.
+//! - the solid below the inside floor (bottom, stem, foot), as disc slices, each tiled by
+//!   parallel boxes and as wide as the profile within the slice.
 //!
-//! Only boxes: with parry 0.31, 4–5 mm spheres resting on small convex polyhedra (hulls of
-//! the wall's corner points) sink 2–7 mm into them and leak through a 3 mm wall, and a bowl
-//! standing on stacked cylinder slices slowly rocks over; box contacts do neither.
+//! Boxes rather than convex hulls of the wall's corner points: ball–box and box–box contacts
+//! are exact in parry, while its point queries on such small hulls answered "inside" for
+//! points up to 6 mm outside them (parry 0.31). The world must run with Rapier's contact
+//! clustering off (see `SimWorld::new`): with it, the hundreds of per-piece manifolds are
+//! merged into four points that miss the supporting ones.
 
 use std::f64::consts::TAU;
 
@@ -112,47 +114,74 @@ pub fn convex_pieces(
         .filter(|p| p[1] < floor - 1e-9)
         .chain(std::iter::once([profile.outer_radius_at(floor), floor]))
         .collect();
-    // Slices between profile points, cut finer where the radius changes (a wine glass's
-    // curved bowl bottom), each as wide as its wider end so that no gap opens up to the wall.
+    // Slices between profile heights, merged until at least MIN_SLICE_M thick (no sliver
+    // boxes thinner than the solver's allowed penetration), then cut finer where the radius
+    // changes a lot (a wine glass's curved bowl bottom). Each slice is as wide as the widest
+    // profile point within it, so no gap opens up to the wall.
+    const MIN_SLICE_M: f64 = 0.002;
     const MAX_RADIUS_STEP_M: f64 = 0.002;
-    for w in below.windows(2) {
-        let ([r0, z0], [r1, z1]) = (w[0], w[1]);
-        if z1 - z0 < 1e-6 {
-            continue;
+    let heights: Vec<f64> = below.iter().map(|p| p[1]).collect();
+    let mut cuts = vec![heights[0]];
+    for &z in &heights[1..] {
+        let last = cuts[cuts.len() - 1];
+        if z - last >= MIN_SLICE_M {
+            cuts.push(z);
         }
-        let n = ((r1 - r0).abs() / MAX_RADIUS_STEP_M).ceil().clamp(1.0, 8.0) as usize;
+    }
+    // The top cut is the floor itself; a thin remainder joins the slice below it.
+    let top = heights[heights.len() - 1];
+    if cuts.len() > 1 && top - cuts[cuts.len() - 1] < MIN_SLICE_M {
+        cuts.pop();
+    }
+    if top > cuts[cuts.len() - 1] {
+        cuts.push(top);
+    }
+    let widest = |za: f64, zb: f64| {
+        below
+            .iter()
+            .filter(|p| p[1] > za && p[1] < zb)
+            .map(|p| p[0])
+            .chain([
+                profile.outer_radius_at(za + 1e-7),
+                profile.outer_radius_at(zb - 1e-7),
+            ])
+            .fold(0.0, f64::max)
+    };
+    for w in cuts.windows(2) {
+        let (z0, z1) = (w[0], w[1]);
+        let change =
+            (profile.outer_radius_at(z1 - 1e-7) - profile.outer_radius_at(z0 + 1e-7)).abs();
+        let by_radius = (change / MAX_RADIUS_STEP_M).ceil();
+        let by_height = ((z1 - z0) / MIN_SLICE_M).floor();
+        let n = by_radius.min(by_height).clamp(1.0, 8.0) as usize;
         for k in 0..n {
             let za = z0 + (z1 - z0) * k as f64 / n as f64;
             let zb = z0 + (z1 - z0) * (k + 1) as f64 / n as f64;
-            // Sample just inside the slice so that a step in the profile (a foot's edge)
-            // belongs to the slice it bounds.
-            let eps = 1e-7;
-            let radius = profile
-                .outer_radius_at(za + eps)
-                .max(profile.outer_radius_at(zb - eps));
-            push_disc(&mut pieces, radius, za + z_offset, zb + z_offset, sectors);
+            push_disc(&mut pieces, widest(za, zb), za + z_offset, zb + z_offset);
         }
     }
     pieces
 }
 
-/// A solid disc from `z0` to `z1` as a fan of radial boxes: each reaches from the axis to
-/// `radius` and is as wide as its sector's chord there, so the fan covers the disc.
-fn push_disc(pieces: &mut Vec<BoxPiece>, radius: f64, z0: f64, z1: f64, sectors: usize) {
-    // Thin stems need few boxes; wide feet get the full sector count.
-    let n = sectors.min(((radius / 0.002).ceil() as usize).max(4));
-    let half_width = radius * (std::f64::consts::PI / n as f64).tan();
+/// A solid disc from `z0` to `z1` as parallel strips that tile it without overlapping: each
+/// strip as long as the disc's chord at its edge nearer the centre, so the strips cover the
+/// disc with few pieces.
+fn push_disc(pieces: &mut Vec<BoxPiece>, radius: f64, z0: f64, z1: f64) {
+    const STRIP_WIDTH_M: f64 = 0.008;
+    let n = ((2.0 * radius / STRIP_WIDTH_M).ceil() as usize).clamp(1, 12);
+    let width = 2.0 * radius / n as f64;
     for k in 0..n {
-        let a = TAU * k as f64 / n as f64;
-        let radial = [a.cos(), a.sin(), 0.0];
+        let (y0, y1) = (-radius + width * k as f64, -radius + width * (k + 1) as f64);
+        let nearest = if y0 <= 0.0 && y1 >= 0.0 {
+            0.0
+        } else {
+            y0.abs().min(y1.abs())
+        };
+        let half_length = (radius * radius - nearest * nearest).max(0.0).sqrt();
         pieces.push(BoxPiece {
-            centre: [
-                0.5 * radius * radial[0],
-                0.5 * radius * radial[1],
-                0.5 * (z0 + z1),
-            ],
-            axes: [radial, [-a.sin(), a.cos(), 0.0], [0.0, 0.0, 1.0]],
-            half_extents: [0.5 * radius, half_width, 0.5 * (z1 - z0)],
+            centre: [0.0, 0.5 * (y0 + y1), 0.5 * (z0 + z1)],
+            axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            half_extents: [half_length, 0.5 * width, 0.5 * (z1 - z0)],
         });
     }
 }
