@@ -73,7 +73,7 @@ enum Command {
         /// A directory to search for `package://` URIs (repeatable).
         #[arg(long = "package-path", value_name = "DIR")]
         package_path: Vec<PathBuf>,
-        /// A start joint value, NAME=RAD; repeatable.
+        /// A start joint value, NAME=RAD; repeatable (default: the Fetch's tucked arm).
         #[arg(long = "q", value_name = "NAME=RAD", allow_hyphen_values = true)]
         q: Vec<String>,
         /// Print JSON instead of text.

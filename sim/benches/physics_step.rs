@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 
 fn scene() -> Result<SimWorld, Box<dyn std::error::Error>> {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
@@ -21,20 +21,32 @@ fn scene() -> Result<SimWorld, Box<dyn std::error::Error>> {
         objects,
         ..Default::default()
     };
-    let mut world = SimWorld::new(spec, 1)?;
-    // Let the objects land so that the measured steps have resting contacts.
-    for _ in 0..240 {
-        world.step();
-    }
-    Ok(world)
+    Ok(SimWorld::new(spec, 1)?)
 }
 
+/// Steps per measured batch: the first quarter second, while the objects land and before
+/// Rapier puts them to sleep. Divide the reported time by this for one step.
+const STEPS: usize = 60;
+
 fn physics_step(c: &mut Criterion) {
-    let mut world = match scene() {
-        Ok(world) => world,
-        Err(e) => panic!("cannot build the benchmark scene: {e}"),
-    };
-    c.bench_function("step fetch+table+3 objects", |b| b.iter(|| world.step()));
+    let mut group = c.benchmark_group("physics");
+    group.sample_size(20);
+    group.bench_function("60 steps fetch+table+3 objects (awake)", |b| {
+        b.iter_batched(
+            || match scene() {
+                Ok(world) => world,
+                Err(e) => panic!("cannot build the benchmark scene: {e}"),
+            },
+            |mut world| {
+                for _ in 0..STEPS {
+                    world.step();
+                }
+                world
+            },
+            BatchSize::PerIteration,
+        )
+    });
+    group.finish();
 }
 
 #[allow(

@@ -238,6 +238,15 @@ impl SimRobot {
             mb.forward_kinematics(bodies, true);
             mb.update_rigid_bodies(bodies, true);
         }
+        // Mark the moved links as user-modified so that Rapier moves their colliders before
+        // the next collision detection; otherwise the first step still sees the links where
+        // they were (at q = 0) and they strike whatever is there.
+        for handle in self.link_bodies.iter().flatten() {
+            if let Some(body) = bodies.get_mut(*handle) {
+                let pose = *body.position();
+                body.set_position(pose, true);
+            }
+        }
         self.command = q.clone();
         Ok(())
     }

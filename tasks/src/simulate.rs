@@ -16,7 +16,8 @@ pub struct SimulateOptions {
     pub urdf: PathBuf,
     /// Extra package search directories.
     pub package_dirs: Vec<PathBuf>,
-    /// Joint values of the start configuration (others at 0).
+    /// Joint values of the start configuration (others at 0); empty for [`FETCH_TUCK`] when the
+    /// robot is a Fetch.
     pub joint_values: Vec<(String, f64)>,
     /// Simulated seconds (default 5).
     pub seconds: f64,
@@ -45,6 +46,17 @@ pub struct SimulateReport {
     pub warnings: Vec<String>,
 }
 
+/// The Fetch's tucked arm pose (arm folded beside the torso, clear of the table), the start
+/// configuration when no joint values are given.
+pub const FETCH_TUCK: [(&str, f64); 6] = [
+    ("shoulder_pan_joint", 1.32),
+    ("shoulder_lift_joint", 1.40),
+    ("upperarm_roll_joint", -0.2),
+    ("elbow_flex_joint", 1.72),
+    ("wrist_flex_joint", 1.66),
+    ("torso_lift_joint", 0.1),
+];
+
 /// The default robot description shipped in `assets/`.
 pub fn default_fetch_urdf() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf")
@@ -68,8 +80,15 @@ pub fn simulate(options: &SimulateOptions) -> Result<SimulateReport, TaskError> 
     let doc = UrdfDocument::load(&options.urdf, &packages)?;
     let mut warnings: Vec<String> = doc.warnings.iter().map(ToString::to_string).collect();
     let model = doc.model()?;
-    let q0 = model
-        .configuration_from_named(options.joint_values.iter().map(|(n, v)| (n.as_str(), *v)))?;
+    let is_fetch = FETCH_TUCK
+        .iter()
+        .all(|(name, _)| model.dof_of(name).is_ok());
+    let q0 = if options.joint_values.is_empty() && is_fetch {
+        model.configuration_from_named(FETCH_TUCK)?
+    } else {
+        model
+            .configuration_from_named(options.joint_values.iter().map(|(n, v)| (n.as_str(), *v)))?
+    };
     // Deterministic choice: one instance per category in turn, rotated by the seed.
     let candidates: Vec<_> = library()
         .into_iter()
