@@ -86,4 +86,32 @@ pub enum RobotError {
         /// Movable joints.
         expected: usize,
     },
+    /// A task or limit gain outside `[0, 1]`.
+    #[error("{what}: gain {value} is outside [0, 1]")]
+    InvalidGain {
+        /// The task or limit.
+        what: String,
+        /// The gain given.
+        value: f64,
+    },
+    /// A cost, weight or time step that is negative or not finite.
+    #[error("{what}: {value} must be a finite, non-negative number")]
+    InvalidParameter {
+        /// The parameter.
+        what: String,
+        /// The value given.
+        value: f64,
+    },
+    /// A target or state holding NaN or infinity.
+    #[error("{what} holds a value that is not a finite number")]
+    NonFiniteInput {
+        /// What was given.
+        what: String,
+    },
+    /// The IK quadratic program has no solution (inconsistent limits) or the solver failed.
+    #[error("inverse kinematics: the QP could not be solved ({status})")]
+    IkFailed {
+        /// The solver's status.
+        status: String,
+    },
 }

@@ -14,5 +14,5 @@ mod urdf_info;
 
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
-pub use simulate::{FETCH_TUCK, SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
+pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
 pub use urdf_info::{UrdfReport, parse_joint_values, urdf_report};

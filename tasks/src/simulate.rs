@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use clearbench_robot::fetch::TUCK;
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::objects::{Split, library};
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
@@ -16,7 +17,7 @@ pub struct SimulateOptions {
     pub urdf: PathBuf,
     /// Extra package search directories.
     pub package_dirs: Vec<PathBuf>,
-    /// Joint values of the start configuration (others at 0); empty for [`FETCH_TUCK`] when the
+    /// Joint values of the start configuration (others at 0); empty for the Fetch tuck pose when the
     /// robot is a Fetch.
     pub joint_values: Vec<(String, f64)>,
     /// Simulated seconds (default 5).
@@ -46,17 +47,6 @@ pub struct SimulateReport {
     pub warnings: Vec<String>,
 }
 
-/// The Fetch's tucked arm pose (arm folded beside the torso, clear of the table), the start
-/// configuration when no joint values are given.
-pub const FETCH_TUCK: [(&str, f64); 6] = [
-    ("shoulder_pan_joint", 1.32),
-    ("shoulder_lift_joint", 1.40),
-    ("upperarm_roll_joint", -0.2),
-    ("elbow_flex_joint", 1.72),
-    ("wrist_flex_joint", 1.66),
-    ("torso_lift_joint", 0.1),
-];
-
 /// The default robot description shipped in `assets/`.
 pub fn default_fetch_urdf() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf")
@@ -80,11 +70,9 @@ pub fn simulate(options: &SimulateOptions) -> Result<SimulateReport, TaskError> 
     let doc = UrdfDocument::load(&options.urdf, &packages)?;
     let mut warnings: Vec<String> = doc.warnings.iter().map(ToString::to_string).collect();
     let model = doc.model()?;
-    let is_fetch = FETCH_TUCK
-        .iter()
-        .all(|(name, _)| model.dof_of(name).is_ok());
+    let is_fetch = TUCK.iter().all(|(name, _)| model.dof_of(name).is_ok());
     let q0 = if options.joint_values.is_empty() && is_fetch {
-        model.configuration_from_named(FETCH_TUCK)?
+        model.configuration_from_named(TUCK)?
     } else {
         model
             .configuration_from_named(options.joint_values.iter().map(|(n, v)| (n.as_str(), *v)))?

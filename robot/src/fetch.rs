@@ -1,0 +1,25 @@
+//! Named configurations of the Fetch robot (joint name, rad or m).
+
+/// Arm folded beside the torso, clear of a table in front: the start of every scene.
+pub const TUCK: [(&str, f64); 6] = [
+    ("torso_lift_joint", 0.1),
+    ("shoulder_pan_joint", 1.32),
+    ("shoulder_lift_joint", 1.40),
+    ("upperarm_roll_joint", -0.2),
+    ("elbow_flex_joint", 1.72),
+    ("wrist_flex_joint", 1.66),
+];
+
+/// Arm raised in front of the robot, gripper forward above table height: the reference
+/// posture of the IK and the start of reaching motions.
+pub const READY: [(&str, f64); 6] = [
+    ("torso_lift_joint", 0.2),
+    ("shoulder_pan_joint", 0.0),
+    ("shoulder_lift_joint", -0.6),
+    ("elbow_flex_joint", 1.6),
+    ("wrist_flex_joint", 0.6),
+    ("upperarm_roll_joint", 0.0),
+];
+
+/// The link the grasp frame is attached to.
+pub const GRIPPER_LINK: &str = "gripper_link";

@@ -1,0 +1,296 @@
+//! Stacking tasks and limits into one QP and solving it with clarabel.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{DMatrix, DVector};
+
+use super::{Limit, Task, check_non_negative};
+use crate::{KinematicsData, RobotError, RobotModel};
+
+/// Size and constraint sparsity of a QP: `(n, colptr, rowval)`.
+type Pattern = (usize, Vec<usize>, Vec<usize>);
+
+/// The configuration coordinates the IK may move, in a fixed order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Controlled {
+    dofs: Vec<usize>,
+}
+
+impl Controlled {
+    /// The named movable joints, in the order given.
+    pub fn new(model: &RobotModel, joints: &[&str]) -> Result<Self, RobotError> {
+        Ok(Self {
+            dofs: joints
+                .iter()
+                .map(|name| model.dof_of(name))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+
+    /// The Fetch's torso lift and its seven arm joints.
+    pub fn fetch_arm(model: &RobotModel) -> Result<Self, RobotError> {
+        Self::new(
+            model,
+            &[
+                "torso_lift_joint",
+                "shoulder_pan_joint",
+                "shoulder_lift_joint",
+                "upperarm_roll_joint",
+                "elbow_flex_joint",
+                "forearm_roll_joint",
+                "wrist_flex_joint",
+                "wrist_roll_joint",
+            ],
+        )
+    }
+
+    /// Configuration indices of the controlled joints.
+    pub fn dofs(&self) -> &[usize] {
+        &self.dofs
+    }
+
+    /// Number of controlled joints.
+    pub fn len(&self) -> usize {
+        self.dofs.len()
+    }
+
+    /// Whether no joint is controlled.
+    pub fn is_empty(&self) -> bool {
+        self.dofs.is_empty()
+    }
+
+    /// The columns of a full `(k x n_dof)` matrix that belong to the controlled joints.
+    pub fn select_columns(&self, full: &DMatrix<f64>) -> DMatrix<f64> {
+        DMatrix::from_fn(full.nrows(), self.dofs.len(), |r, c| {
+            full[(r, self.dofs[c])]
+        })
+    }
+}
+
+/// Advances `q` by controlled-joint velocities `v` over `dt_secs`.
+pub fn integrate(q: &mut DVector<f64>, controlled: &Controlled, v: &DVector<f64>, dt_secs: f64) {
+    for (k, &dof) in controlled.dofs().iter().enumerate() {
+        q[dof] += v[k] * dt_secs;
+    }
+}
+
+/// Solves one differential-IK QP per call.
+///
+/// Holds the solver settings and the clarabel solver of the previous tick: while the problem
+/// keeps its size (same tasks and limits), the next tick only updates the numbers, which
+/// skips clarabel's setup and symbolic factorisation.
+pub struct IkSolver {
+    settings: DefaultSettings<f64>,
+    /// Tikhonov regularisation added to the Hessian's diagonal (default 1e-12).
+    tikhonov: f64,
+    /// The constraint pattern (row indices per column) and size of the cached solver.
+    cached: Option<(Pattern, DefaultSolver<f64>)>,
+}
+
+impl Default for IkSolver {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl IkSolver {
+    /// A solver with quiet clarabel settings: no presolve, no equilibration, no iterative
+    /// refinement, tolerances 1e-6, at most 50 iterations.
+    pub fn new() -> Self {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .max_iter(50)
+            // An IK tick moves joints by 1e-4–1e-2 rad; 1e-6 tolerances are far below what the
+            // next tick corrects, and without iterative refinement a tick takes ~47 µs
+            // instead of ~67 µs (see `benches/ik_tick.rs`).
+            .equilibrate_enable(false)
+            .iterative_refinement_enable(false)
+            .tol_gap_abs(1e-6)
+            .tol_gap_rel(1e-6)
+            .tol_feas(1e-6)
+            .build()
+            .unwrap_or_default();
+        Self {
+            settings,
+            tikhonov: 1e-12,
+            cached: None,
+        }
+    }
+
+    /// Joint velocities of the controlled joints (rad/s or m/s) that best serve `tasks`
+    /// within `limits` over one tick of `dt_secs`.
+    ///
+    /// `data` must hold the forward kinematics of `q`. An infeasible or failed QP, a non-finite
+    /// input or a non-finite result is an error, never NaN.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "mirrors mink's solve_ik signature"
+    )]
+    pub fn solve(
+        &mut self,
+        model: &RobotModel,
+        data: &KinematicsData,
+        q: &DVector<f64>,
+        controlled: &Controlled,
+        tasks: &[&dyn Task],
+        limits: &[&dyn Limit],
+        dt_secs: f64,
+    ) -> Result<DVector<f64>, RobotError> {
+        if check_non_negative("IK time step", dt_secs)? == 0.0 {
+            return Err(RobotError::InvalidParameter {
+                what: "IK time step".into(),
+                value: dt_secs,
+            });
+        }
+        if !q.iter().all(|v| v.is_finite()) {
+            return Err(RobotError::NonFiniteInput {
+                what: "IK configuration".into(),
+            });
+        }
+        let n = controlled.len();
+        // Cost: the sum of the task objectives.
+        let mut hessian = DMatrix::<f64>::identity(n, n) * self.tikhonov;
+        let mut linear = DVector::<f64>::zeros(n);
+        for task in tasks {
+            let objective = task.qp_objective(model, data, q, controlled);
+            hessian += objective.hessian;
+            linear += objective.linear;
+        }
+        // Constraints: the stacked limit rows. Rows on a single joint (`±Δq_k ≤ h`, what the
+        // configuration and velocity limits give) are merged into one bound per joint and
+        // side, which halves the rows clarabel sees; other rows are kept as they are.
+        let mut upper = vec![f64::INFINITY; n];
+        let mut lower = vec![f64::INFINITY; n];
+        let mut general: Vec<(Vec<f64>, f64)> = Vec::new();
+        for block in limits
+            .iter()
+            .filter_map(|l| l.qp_inequalities(model, q, controlled, dt_secs))
+        {
+            for r in 0..block.h.len() {
+                let row = block.g.row(r);
+                let nonzero: Vec<usize> = (0..n).filter(|&c| row[c] != 0.0).collect();
+                match nonzero.as_slice() {
+                    [k] if row[*k] > 0.0 => upper[*k] = upper[*k].min(block.h[r] / row[*k]),
+                    [k] => lower[*k] = lower[*k].min(block.h[r] / -row[*k]),
+                    _ => general.push((row.iter().copied().collect(), block.h[r])),
+                }
+            }
+        }
+        let bounded: Vec<(usize, f64, f64)> = (0..n)
+            .flat_map(|k| [(k, 1.0, upper[k]), (k, -1.0, lower[k])])
+            .filter(|(_, _, h)| h.is_finite())
+            .collect();
+        let m = bounded.len() + general.len();
+        let mut g = DMatrix::<f64>::zeros(m, n);
+        let mut h = DVector::<f64>::zeros(m);
+        for (r, (k, sign, bound)) in bounded.iter().enumerate() {
+            g[(r, *k)] = *sign;
+            h[r] = *bound;
+        }
+        for (r, (row, bound)) in general.iter().enumerate() {
+            let r = r + bounded.len();
+            for (c, v) in row.iter().enumerate() {
+                g[(r, c)] = *v;
+            }
+            h[r] = *bound;
+        }
+        if !hessian
+            .iter()
+            .chain(linear.iter())
+            .chain(g.iter())
+            .chain(h.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(RobotError::NonFiniteInput {
+                what: "IK problem (task target, error or limit)".into(),
+            });
+        }
+
+        let p = upper_triangular_csc(&hessian);
+        let a = sparse_csc(&g);
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let pattern = (n, a.colptr.clone(), a.rowval.clone());
+        let reuse = matches!(&self.cached, Some((cached, _)) if *cached == pattern);
+        let updated = reuse
+            && self.cached.as_mut().is_some_and(|(_, solver)| {
+                solver
+                    .update_data(&p.nzval, linear.data.as_vec(), &a.nzval, h.data.as_vec())
+                    .is_ok()
+            });
+        if !updated {
+            let solver = DefaultSolver::new(
+                &p,
+                linear.as_slice(),
+                &a,
+                h.as_slice(),
+                if m > 0 { &cones[..] } else { &[] },
+                self.settings.clone(),
+            )
+            .map_err(|e| RobotError::IkFailed {
+                status: e.to_string(),
+            })?;
+            self.cached = Some((pattern, solver));
+        }
+        let Some((_, solver)) = self.cached.as_mut() else {
+            unreachable!("the solver was cached just above")
+        };
+        solver.solve();
+        let status = solver.solution.status;
+        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            return Err(RobotError::IkFailed {
+                status: format!("{status:?}"),
+            });
+        }
+        // Interior-point solutions meet the bounds only to the solver's tolerance; clamp the
+        // per-joint bounds so that position and velocity limits hold exactly.
+        let dq = DVector::from_iterator(
+            n,
+            solver
+                .solution
+                .x
+                .iter()
+                .enumerate()
+                .map(|(k, &x)| x.min(upper[k]).max(-lower[k])),
+        );
+        if !dq.iter().all(|v| v.is_finite()) {
+            return Err(RobotError::IkFailed {
+                status: "non-finite solution".into(),
+            });
+        }
+        Ok(dq / dt_secs)
+    }
+}
+
+/// The full upper triangle of a symmetric matrix in compressed sparse columns, zeros kept so
+/// that the pattern depends only on the size.
+fn upper_triangular_csc(m: &DMatrix<f64>) -> CscMatrix<f64> {
+    let n = m.ncols();
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for c in 0..n {
+        for r in 0..=c {
+            rowval.push(r);
+            nzval.push(0.5 * (m[(r, c)] + m[(c, r)]));
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(n, n, colptr, rowval, nzval)
+}
+
+/// A matrix in compressed sparse columns, exact zeros dropped.
+fn sparse_csc(m: &DMatrix<f64>) -> CscMatrix<f64> {
+    let (rows, cols) = m.shape();
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for c in 0..cols {
+        for r in 0..rows {
+            if m[(r, c)] != 0.0 {
+                rowval.push(r);
+                nzval.push(m[(r, c)]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
