@@ -8,8 +8,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use clearbench_sim::objects::Split;
 use clearbench_tasks::{
-    SimulateOptions, default_fetch_urdf, export_meshes, objects_table, parse_joint_values,
-    simulate, urdf_report,
+    SimulateOptions, default_fetch_urdf, demo_reach, export_meshes, objects_table,
+    parse_joint_values, simulate, urdf_report,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -27,7 +27,26 @@ enum SplitArg {
 }
 
 #[derive(Subcommand)]
+enum DemoCommand {
+    /// Move the simulated gripper through the corners of a square with the IK controller.
+    Reach {
+        /// Side of the square, m.
+        #[arg(long, default_value_t = 0.3)]
+        side: f64,
+        /// The robot's URDF (default: clearbench's Fetch).
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand)]
 enum Command {
+    /// Scripted robot demos in the simulated world.
+    #[command(subcommand)]
+    Demo(DemoCommand),
     /// Print a URDF's tree and the pose of its links at a configuration.
     Urdf {
         /// The URDF file.
@@ -100,6 +119,23 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 println!("{:#}", report.json);
             } else {
                 print!("{}", report.text);
+            }
+        }
+        Command::Demo(DemoCommand::Reach { side, urdf, json }) => {
+            let results = demo_reach(&urdf.unwrap_or_else(default_fetch_urdf), side)?;
+            if json {
+                println!("{:#}", serde_json::json!(results));
+            } else {
+                for r in &results {
+                    println!(
+                        "target [{:.3} {:.3} {:.3}] m: simulated gripper within {:.2} mm after {:.2} s",
+                        r.target[0],
+                        r.target[1],
+                        r.target[2],
+                        r.error_m * 1e3,
+                        r.sim_secs
+                    );
+                }
             }
         }
         Command::Objects { export } => {

@@ -114,4 +114,22 @@ pub enum RobotError {
         /// The solver's status.
         status: String,
     },
+    /// An object the gripper cannot hold.
+    #[error("cannot grasp `{object}`: {width_m:.3} m wide, the gripper opens {stroke_m:.3} m")]
+    TooWide {
+        /// The object.
+        object: String,
+        /// Its width, m.
+        width_m: f64,
+        /// The gripper stroke, m.
+        stroke_m: f64,
+    },
+    /// No candidate passed the checks.
+    #[error("no grasp for `{object}`: {reason}")]
+    NoGrasp {
+        /// The object.
+        object: String,
+        /// Why each candidate failed.
+        reason: String,
+    },
 }

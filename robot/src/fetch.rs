@@ -10,15 +10,16 @@ pub const TUCK: [(&str, f64); 6] = [
     ("wrist_flex_joint", 1.66),
 ];
 
-/// Arm raised in front of the robot, gripper forward above table height: the reference
-/// posture of the IK and the start of reaching motions.
+/// Arm raised in front of the robot, gripper pointing forward level at about (0.82, 0, 0.96)
+/// m, 24 cm above a 72 cm table: the reference posture of the IK and the start of reaching
+/// motions.
 pub const READY: [(&str, f64); 6] = [
-    ("torso_lift_joint", 0.2),
+    ("torso_lift_joint", 0.15),
     ("shoulder_pan_joint", 0.0),
-    ("shoulder_lift_joint", -0.6),
-    ("elbow_flex_joint", 1.6),
-    ("wrist_flex_joint", 0.6),
+    ("shoulder_lift_joint", -1.0),
     ("upperarm_roll_joint", 0.0),
+    ("elbow_flex_joint", 2.0),
+    ("wrist_flex_joint", -1.0),
 ];
 
 /// The link the grasp frame is attached to.

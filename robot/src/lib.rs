@@ -7,6 +7,9 @@
 //!   [`gravity_torques`] gives the efforts that hold a configuration; [`frame_jacobian`]
 //!   the `(6 x n_dof)` world-frame Jacobian of any frame.
 //! - [`ik`]: QP differential inverse kinematics on clarabel (tasks, limits, [`ik::IkSolver`]).
+//! - [`motion`]: straight-line Cartesian moves with speed and acceleration limits, holds and
+//!   gripper commands.
+//! - [`planning`]: side grasps, upright placing and pouring from an object's pose and scale.
 //!
 //! This crate never depends on the simulator.
 
@@ -17,7 +20,9 @@ pub mod ik;
 mod jacobian;
 mod kinematics;
 mod model;
+pub mod motion;
 mod package;
+pub mod planning;
 mod urdf;
 
 pub use dynamics::gravity_torques;

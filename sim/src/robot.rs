@@ -134,6 +134,11 @@ impl SimRobot {
         let mut link_bodies = vec![None; model.links.len()];
         for (link, handle) in body_links.iter().zip(&handles.links) {
             link_bodies[*link] = Some(handle.body);
+            // A robot under motor control never sleeps: a sleeping multibody ignores new motor
+            // targets (the arm would freeze after coming to rest once).
+            if let Some(body) = bodies.get_mut(handle.body) {
+                *body.activation_mut() = RigidBodyActivation::cannot_sleep();
+            }
         }
         let mut dofs = Vec::with_capacity(model.n_dof());
         for joint in model.movable_joints() {
@@ -286,6 +291,25 @@ impl SimRobot {
                 .zip(q.iter())
                 .map(|(j, &v)| v.clamp(j.lower, j.upper)),
         );
+        Ok(())
+    }
+
+    /// Limits the effort of the movable joint `joint` to `max_effort` (N or N·m), at most its
+    /// URDF effort limit: how a gripper squeezes with a chosen force.
+    pub fn set_effort_limit(&mut self, joint: &str, max_effort: f64) -> Result<(), SimError> {
+        let dof = self.model.dof_of(joint)?;
+        if !max_effort.is_finite() || max_effort < 0.0 {
+            return Err(SimError::NonFinite {
+                what: format!("effort limit for joint `{joint}`"),
+                value: max_effort,
+            });
+        }
+        let urdf_limit = self
+            .model
+            .movable_joints()
+            .nth(dof)
+            .map_or(0.0, |j| j.effort);
+        self.dofs[dof].max_effort = max_effort.min(urdf_limit);
         Ok(())
     }
 

@@ -339,11 +339,10 @@ impl SimWorld {
                     let p =
                         world_from_object * nalgebra::Point3::from(Vector3::new(x, y, z) + jitter);
                     let name = format!("liquid_{:04}", self.liquid_count());
-                    let body = self.physics.bodies.insert(
-                        RigidBodyBuilder::dynamic()
-                            .translation(vector(&p.coords))
-                            .ccd_enabled(std::env::var("CCD").is_ok()),
-                    );
+                    let body = self
+                        .physics
+                        .bodies
+                        .insert(RigidBodyBuilder::dynamic().translation(vector(&p.coords)));
                     self.insert_collider(
                         ColliderBuilder::ball(radius_m as Real)
                             .density(WATER_KG_M3 as Real)
@@ -482,6 +481,15 @@ impl SimWorld {
         self.robot_or_err()?;
         match &mut self.robot {
             Some(robot) => robot.set_command(q),
+            None => Ok(()),
+        }
+    }
+
+    /// Limits a robot joint's effort (see [`SimRobot::set_effort_limit`]).
+    pub fn set_effort_limit(&mut self, joint: &str, max_effort: f64) -> Result<(), SimError> {
+        self.robot_or_err()?;
+        match &mut self.robot {
+            Some(robot) => robot.set_effort_limit(joint, max_effort),
             None => Ok(()),
         }
     }

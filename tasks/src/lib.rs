@@ -3,15 +3,21 @@
 //! - [`urdf_report`]: the tree and link poses of a URDF (`clearbench urdf`).
 //! - [`objects_table`], [`export_meshes`]: the transparent object library (`clearbench objects`).
 //! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
+//! - [`ArmController`]: the IK driving the simulated Fetch's motors at [`CONTROL_RATE_HZ`];
+//!   `clearbench demo reach` moves the gripper through targets with it.
 //!
 //! Errors are [`TaskError`]s caused by the user's input; the binary prints them on one line
 //! and exits with code 2.
 
+mod control;
+mod demo;
 mod error;
 mod objects_info;
 mod simulate;
 mod urdf_info;
 
+pub use control::{ArmController, CONTROL_RATE_HZ};
+pub use demo::{ReachResult, demo_reach};
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
 pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};

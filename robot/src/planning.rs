@@ -1,0 +1,380 @@
+//! Grasp, place and pour planning from an object's estimated pose and scale.
+//!
+//! The paper's robot grasps "with the approaching direction orthogonal to the object's
+//! symmetry axis and the grasp location at the object's centre", places the object upright on
+//! the target with a 2 cm offset, and pours by keeping the cup upright above the bowl, then
+//! tilting it. Poses here are of the Fetch's `gripper_link`: x is the approach direction, the
+//! fingers close along y.
+
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use crate::RobotError;
+
+/// An object as perception reports it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectEstimate {
+    /// Name, for messages.
+    pub name: String,
+    /// Pose of the canonical frame (z the symmetry axis, origin the bounding-box centre).
+    pub world_from_object: Isometry3<f64>,
+    /// 3D scale `[x, y, z]`, m.
+    pub size_m: [f64; 3],
+}
+
+impl ObjectEstimate {
+    fn axis(&self) -> Vector3<f64> {
+        self.world_from_object.rotation * Vector3::z()
+    }
+
+    fn centre(&self) -> Point3<f64> {
+        Point3::from(self.world_from_object.translation.vector)
+    }
+
+    fn radius(&self) -> f64 {
+        0.5 * self.size_m[0].max(self.size_m[1])
+    }
+}
+
+/// Parameters of grasp planning.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraspParams {
+    /// Widest object the gripper can close on, m (default 0.10, the Fetch's stroke).
+    pub stroke_m: f64,
+    /// Distance of the pre-grasp pose back along the approach, m (default 0.10).
+    pub approach_m: f64,
+    /// Height of the lift after closing, m (default 0.10).
+    pub lift_m: f64,
+    /// Free space required around the approach path, m (default 0.02).
+    pub clearance_m: f64,
+    /// Approach directions tried around the symmetry axis (default 16).
+    pub candidates: usize,
+}
+
+impl Default for GraspParams {
+    fn default() -> Self {
+        Self {
+            stroke_m: 0.10,
+            approach_m: 0.10,
+            lift_m: 0.10,
+            clearance_m: 0.02,
+            candidates: 16,
+        }
+    }
+}
+
+/// A planned side grasp.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraspPlan {
+    /// Unit approach direction in the world, orthogonal to the symmetry axis.
+    pub approach: Vector3<f64>,
+    /// Gripper pose `approach_m` before the grasp.
+    pub pre_grasp: Isometry3<f64>,
+    /// Gripper pose at the grasp: centred on the object.
+    pub grasp: Isometry3<f64>,
+    /// Gripper pose after lifting.
+    pub lift: Isometry3<f64>,
+    /// The object in the gripper frame while held.
+    pub gripper_from_object: Isometry3<f64>,
+}
+
+/// Gripper orientation approaching along `approach` with the object's `axis` as gripper z.
+fn gripper_rotation(approach: &Vector3<f64>, axis: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let x = approach.normalize();
+    let y = axis.cross(&x).normalize();
+    let z = x.cross(&y);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z]))
+}
+
+/// Distance from point `p` to the segment `a`–`b`.
+fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+    (p - (a + ab * t)).norm()
+}
+
+/// Plans a side grasp of `target` at its centre, approaching orthogonally to its symmetry
+/// axis from the direction that best faces `robot_base` (world position), among candidates
+/// whose approach path keeps `clearance_m` from `obstacles` and for which `reachable(pose)`
+/// holds for the pre-grasp, grasp and lift poses.
+pub fn plan_side_grasp(
+    target: &ObjectEstimate,
+    obstacles: &[ObjectEstimate],
+    robot_base: &Point3<f64>,
+    params: &GraspParams,
+    reachable: &mut dyn FnMut(&Isometry3<f64>) -> bool,
+) -> Result<GraspPlan, RobotError> {
+    let width = target.size_m[0].max(target.size_m[1]);
+    if width > params.stroke_m {
+        return Err(RobotError::TooWide {
+            object: target.name.clone(),
+            width_m: width,
+            stroke_m: params.stroke_m,
+        });
+    }
+    let axis = target.axis();
+    let centre = target.centre();
+    // A basis of the plane orthogonal to the axis, `u` facing away from the robot.
+    let away = centre - robot_base;
+    let away_in_plane = away - axis * away.dot(&axis);
+    let u = Unit::try_new(away_in_plane, 1e-9)
+        .map(Unit::into_inner)
+        .unwrap_or_else(|| axis.cross(&Vector3::x()).normalize());
+    let v = axis.cross(&u);
+    let mut order: Vec<(f64, Vector3<f64>)> = (0..params.candidates.max(1))
+        .map(|k| {
+            let angle = std::f64::consts::TAU * k as f64 / params.candidates.max(1) as f64;
+            let a = u * angle.cos() + v * angle.sin();
+            (-a.dot(&u), a)
+        })
+        .collect();
+    order.sort_by(|x, y| x.0.total_cmp(&y.0));
+
+    let (mut blocked, mut unreachable) = (0, 0);
+    for (_, approach) in order {
+        let rotation = gripper_rotation(&approach, &axis);
+        let grasp = Isometry3::from_parts(Translation3::from(centre.coords), rotation);
+        let pre_grasp = Isometry3::from_parts(
+            Translation3::from(centre.coords - approach * params.approach_m),
+            rotation,
+        );
+        let lift = Isometry3::from_parts(
+            Translation3::from(centre.coords + Vector3::z() * params.lift_m),
+            rotation,
+        );
+        let start = Point3::from(pre_grasp.translation.vector);
+        let clear = obstacles.iter().all(|o| {
+            distance_to_segment(&o.centre(), &start, &centre) > o.radius() + params.clearance_m
+        });
+        if !clear {
+            blocked += 1;
+            continue;
+        }
+        if !(reachable(&pre_grasp) && reachable(&grasp) && reachable(&lift)) {
+            unreachable += 1;
+            continue;
+        }
+        return Ok(GraspPlan {
+            approach,
+            pre_grasp,
+            grasp,
+            lift,
+            gripper_from_object: grasp.inverse() * target.world_from_object,
+        });
+    }
+    Err(RobotError::NoGrasp {
+        object: target.name.clone(),
+        reason: format!(
+            "{blocked} approach directions blocked by other objects, {unreachable} out of reach"
+        ),
+    })
+}
+
+/// Where and how to put a held object down.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlacePlan {
+    /// Gripper pose above the place pose.
+    pub pre_place: Isometry3<f64>,
+    /// Gripper pose with the object's bottom `offset_m` above the surface.
+    pub place: Isometry3<f64>,
+    /// Gripper pose after opening and backing off along the approach.
+    pub retreat: Isometry3<f64>,
+}
+
+/// Places the object held as in `grasp` upright at `target` (a point on the surface) with
+/// its estimated bottom `offset_m` above it (the paper uses 2 cm).
+pub fn plan_place(
+    grasp: &GraspPlan,
+    object_size_m: [f64; 3],
+    target: &Point3<f64>,
+    offset_m: f64,
+    retreat_m: f64,
+) -> PlacePlan {
+    let object_from_gripper = grasp.gripper_from_object.inverse();
+    // Upright, keeping the yaw the object had in the hand.
+    let held_yaw = (grasp.grasp * grasp.gripper_from_object)
+        .rotation
+        .euler_angles()
+        .2;
+    let world_from_object = Isometry3::from_parts(
+        Translation3::new(
+            target.x,
+            target.y,
+            target.z + object_size_m[2] / 2.0 + offset_m,
+        ),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, held_yaw),
+    );
+    let place = world_from_object * object_from_gripper;
+    let pre_place = Translation3::new(0.0, 0.0, 0.08) * place;
+    let retreat = place * Translation3::new(-retreat_m, 0.0, 0.0);
+    PlacePlan {
+        pre_place,
+        place,
+        retreat,
+    }
+}
+
+/// A pour: the cup upright above the bowl, then tilted.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PourPlan {
+    /// Gripper pose with the cup upright, its lip over the bowl's centre.
+    pub above: Isometry3<f64>,
+    /// Gripper pose with the cup tilted by the pour angle.
+    pub tilted: Isometry3<f64>,
+    /// Horizontal unit axis of the tilt, world frame.
+    pub tilt_axis: Vector3<f64>,
+}
+
+/// Pours from the cup held as in `grasp` into `bowl`: the cup upright with its bottom
+/// `clearance_m` above the bowl's rim and its lip over the bowl's centre, then tilted by
+/// `tilt_rad` about a horizontal axis so that its mouth turns towards the bowl's centre.
+pub fn plan_pour(
+    grasp: &GraspPlan,
+    cup_size_m: [f64; 3],
+    bowl: &ObjectEstimate,
+    clearance_m: f64,
+    tilt_rad: f64,
+) -> PourPlan {
+    let object_from_gripper = grasp.gripper_from_object.inverse();
+    let bowl_centre = bowl.centre();
+    let bowl_top = bowl_centre.z + bowl.size_m[2] / 2.0;
+    // Pour towards the bowl centre from the side the cup is held on (the gripper's side).
+    let towards = -Vector3::new(grasp.approach.x, grasp.approach.y, 0.0)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
+    let cup_radius = 0.5 * cup_size_m[0];
+    let cup_centre = Point3::new(
+        bowl_centre.x - towards.x * cup_radius,
+        bowl_centre.y - towards.y * cup_radius,
+        bowl_top + clearance_m + cup_size_m[2] / 2.0,
+    );
+    let held_yaw = (grasp.grasp * grasp.gripper_from_object)
+        .rotation
+        .euler_angles()
+        .2;
+    let upright = Isometry3::from_parts(
+        Translation3::from(cup_centre.coords),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, held_yaw),
+    );
+    // Tilting the top towards the bowl: rotate about the horizontal axis z × towards.
+    let tilt_axis = Vector3::z().cross(&towards).normalize();
+    let tilt = UnitQuaternion::from_axis_angle(&Unit::new_normalize(tilt_axis), tilt_rad);
+    let tilted = Isometry3::from_parts(
+        Translation3::from(cup_centre.coords),
+        tilt * upright.rotation,
+    );
+    PourPlan {
+        above: upright * object_from_gripper,
+        tilted: tilted * object_from_gripper,
+        tilt_axis,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cup(name: &str, x: f64, y: f64, width: f64) -> ObjectEstimate {
+        ObjectEstimate {
+            name: name.into(),
+            world_from_object: Isometry3::translation(x, y, 0.78),
+            size_m: [width, width, 0.12],
+        }
+    }
+
+    #[test]
+    fn side_grasp_is_orthogonal_to_the_axis_and_centred() -> Result<(), RobotError> {
+        let target = cup("water_cup_09", 0.7, 0.1, 0.07);
+        let plan = plan_side_grasp(
+            &target,
+            &[],
+            &Point3::origin(),
+            &GraspParams::default(),
+            &mut |_| true,
+        )?;
+        assert!(plan.approach.dot(&Vector3::z()).abs() < 1e-12);
+        assert!(
+            (plan.grasp.translation.vector - target.world_from_object.translation.vector).norm()
+                < 1e-12
+        );
+        // Approaching from the robot: along the base-to-object direction.
+        let facing = Vector3::new(0.7, 0.1, 0.0).normalize();
+        assert!(plan.approach.dot(&facing) > 0.99);
+        // Fingers close horizontally.
+        assert!((plan.grasp.rotation * Vector3::y()).z.abs() < 1e-12);
+        Ok(())
+    }
+
+    #[test]
+    fn wide_objects_are_rejected_and_blocked_approaches_avoided() -> Result<(), RobotError> {
+        let bowl = cup("bowl_09", 0.7, 0.0, 0.16);
+        let err = plan_side_grasp(
+            &bowl,
+            &[],
+            &Point3::origin(),
+            &GraspParams::default(),
+            &mut |_| true,
+        );
+        assert!(matches!(err, Err(RobotError::TooWide { .. })));
+        // An obstacle right in front of the cup forces another approach direction.
+        let target = cup("water_cup_09", 0.7, 0.0, 0.07);
+        let blocker = cup("wine_cup_10", 0.62, 0.0, 0.07);
+        let plan = plan_side_grasp(
+            &target,
+            &[blocker],
+            &Point3::origin(),
+            &GraspParams::default(),
+            &mut |_| true,
+        )?;
+        assert!(plan.approach.dot(&Vector3::x()) < 0.99);
+        Ok(())
+    }
+
+    #[test]
+    fn place_puts_the_bottom_two_centimetres_above_the_target() -> Result<(), RobotError> {
+        let target = cup("water_cup_09", 0.7, 0.1, 0.07);
+        let grasp = plan_side_grasp(
+            &target,
+            &[],
+            &Point3::origin(),
+            &GraspParams::default(),
+            &mut |_| true,
+        )?;
+        let spot = Point3::new(0.75, -0.2, 0.72);
+        let place = plan_place(&grasp, target.size_m, &spot, 0.02, 0.1);
+        let object = place.place * grasp.gripper_from_object;
+        let bottom = object.translation.z - 0.06;
+        assert!((bottom - (0.72 + 0.02)).abs() < 1e-12);
+        assert!((object.rotation * Vector3::z() - Vector3::z()).norm() < 1e-12);
+        assert!(
+            (object.translation.x - 0.75).abs() < 1e-12
+                && (object.translation.y + 0.2).abs() < 1e-12
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn pour_keeps_the_cup_upright_then_tilts_it() -> Result<(), RobotError> {
+        let target = cup("water_cup_09", 0.7, 0.2, 0.07);
+        let grasp = plan_side_grasp(
+            &target,
+            &[],
+            &Point3::origin(),
+            &GraspParams::default(),
+            &mut |_| true,
+        )?;
+        let bowl = ObjectEstimate {
+            name: "bowl_09".into(),
+            world_from_object: Isometry3::translation(0.75, -0.1, 0.75),
+            size_m: [0.15, 0.15, 0.06],
+        };
+        let pour = plan_pour(&grasp, target.size_m, &bowl, 0.03, 110f64.to_radians());
+        let upright = pour.above * grasp.gripper_from_object;
+        assert!((upright.rotation * Vector3::z() - Vector3::z()).norm() < 1e-12);
+        assert!(upright.translation.z - 0.06 >= 0.78 + 0.03 - 1e-12);
+        let tilted = pour.tilted * grasp.gripper_from_object;
+        let angle = (tilted.rotation * Vector3::z()).angle(&Vector3::z());
+        assert!((angle - 110f64.to_radians()).abs() < 1e-9);
+        assert!(pour.tilt_axis.z.abs() < 1e-12);
+        Ok(())
+    }
+}

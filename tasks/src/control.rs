@@ -1,0 +1,128 @@
+//! Driving the simulated Fetch with the robot crate's IK at a fixed control rate.
+
+use clearbench_robot::fetch::GRIPPER_LINK;
+use clearbench_robot::ik::{
+    ConfigurationLimit, Controlled, FrameTask, IkSolver, Limit, PostureTask, Task, VelocityLimit,
+    integrate,
+};
+use clearbench_robot::motion::{CartesianMove, GripperCommand};
+use clearbench_robot::{KinematicsData, RobotModel, forward_kinematics};
+use clearbench_sim::{SimWorld, TIMESTEP_SECS};
+use nalgebra::{DVector, Isometry3};
+
+use crate::TaskError;
+
+/// Control ticks per second; two physics steps per tick at 240 Hz.
+pub const CONTROL_RATE_HZ: f64 = 120.0;
+
+/// Physics steps per control tick.
+const STEPS_PER_TICK: usize = 2;
+
+/// The Fetch's finger joints.
+const FINGERS: [&str; 2] = ["r_gripper_finger_joint", "l_gripper_finger_joint"];
+
+/// The arm controller: IK on the commanded configuration, sent to the joint motors.
+pub struct ArmController {
+    model: RobotModel,
+    controlled: Controlled,
+    solver: IkSolver,
+    frame: FrameTask,
+    posture: PostureTask,
+    configuration_limit: ConfigurationLimit,
+    velocity_limit: VelocityLimit,
+    q_command: DVector<f64>,
+    data: KinematicsData,
+}
+
+impl ArmController {
+    /// A controller for `model` starting from (and holding its posture at) `q_start`.
+    pub fn new(model: RobotModel, q_start: DVector<f64>) -> Result<Self, TaskError> {
+        let controlled = Controlled::fetch_arm(&model)?;
+        let frame = FrameTask::new(&model, GRIPPER_LINK, 1.0, 1.0)?.with_lm_damping(1.0)?;
+        let posture = PostureTask::new(&model, q_start.clone(), 1e-5)?;
+        let velocity_limit = VelocityLimit::from_model(&model, &controlled);
+        let data = KinematicsData::new(&model);
+        Ok(Self {
+            controlled,
+            solver: IkSolver::new(),
+            frame,
+            posture,
+            configuration_limit: ConfigurationLimit::new(0.95)?,
+            velocity_limit,
+            q_command: q_start,
+            data,
+            model,
+        })
+    }
+
+    /// The gripper pose of the commanded configuration.
+    pub fn commanded_gripper_pose(&mut self) -> Isometry3<f64> {
+        forward_kinematics(
+            &self.model,
+            &Isometry3::identity(),
+            &self.q_command,
+            &mut self.data,
+        );
+        self.frame.world_from_point(&self.data)
+    }
+
+    /// One control tick towards `target`: updates and returns the commanded configuration.
+    pub fn tick(&mut self, target: &Isometry3<f64>) -> Result<&DVector<f64>, TaskError> {
+        self.frame.set_target(*target)?;
+        forward_kinematics(
+            &self.model,
+            &Isometry3::identity(),
+            &self.q_command,
+            &mut self.data,
+        );
+        let tasks: [&dyn Task; 2] = [&self.frame, &self.posture];
+        let limits: [&dyn Limit; 2] = [&self.configuration_limit, &self.velocity_limit];
+        let dt = 1.0 / CONTROL_RATE_HZ;
+        let v = self.solver.solve(
+            &self.model,
+            &self.data,
+            &self.q_command,
+            &self.controlled,
+            &tasks,
+            &limits,
+            dt,
+        )?;
+        integrate(&mut self.q_command, &self.controlled, &v, dt);
+        Ok(&self.q_command)
+    }
+
+    /// Sets the finger targets and squeeze force of `command`.
+    pub fn grip(
+        &mut self,
+        world: &mut SimWorld,
+        command: &GripperCommand,
+    ) -> Result<(), TaskError> {
+        for finger in FINGERS {
+            let dof = self.model.dof_of(finger)?;
+            self.q_command[dof] = command.finger_position_m;
+            world.set_effort_limit(finger, command.max_force_n)?;
+        }
+        Ok(())
+    }
+
+    /// Follows `motion` tick by tick, then keeps its end pose for `settle_secs`, stepping the
+    /// world. Returns the simulated time taken, s.
+    pub fn follow(
+        &mut self,
+        world: &mut SimWorld,
+        motion: &CartesianMove,
+        settle_secs: f64,
+    ) -> Result<f64, TaskError> {
+        let dt = 1.0 / CONTROL_RATE_HZ;
+        let ticks = ((motion.duration_secs() + settle_secs) / dt).ceil() as usize;
+        for k in 0..ticks {
+            let target = motion.pose_at(k as f64 * dt);
+            let q = self.tick(&target)?.clone();
+            world.set_joint_command(&q)?;
+            for _ in 0..STEPS_PER_TICK {
+                world.step();
+            }
+        }
+        Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
+    }
+}
