@@ -71,6 +71,9 @@ fn trapezoid_fraction(t: f64, duration: f64, ramp: f64) -> f64 {
         return 0.0;
     }
     let ramp = ramp.min(duration / 2.0);
+    if ramp <= 0.0 {
+        return t / duration;
+    }
     // Unit-distance profile with cruise speed v = 1 / (duration - ramp).
     let v = 1.0 / (duration - ramp);
     let a = v / ramp;

@@ -15,7 +15,7 @@ mod solve;
 mod tasks;
 
 pub use limits::{ConfigurationLimit, Constraint, Limit, VelocityLimit};
-pub use solve::{Controlled, IkSolver, integrate};
+pub use solve::{Controlled, IkSolver, integrate, reach};
 pub use tasks::{DampingTask, FrameTask, Objective, PostureTask, Task};
 
 pub(crate) fn check_gain(what: &str, gain: f64) -> Result<f64, crate::RobotError> {

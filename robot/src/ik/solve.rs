@@ -294,3 +294,40 @@ fn sparse_csc(m: &DMatrix<f64>) -> CscMatrix<f64> {
     }
     CscMatrix::new(rows, cols, colptr, rowval, nzval)
 }
+
+/// Runs the IK kinematically (no robot, no physics) from `q_start` towards the pose of
+/// `task` for at most `ticks` ticks of `dt_secs`; returns the configuration that reaches it to
+/// `tolerance` (position m, orientation rad), or `None`. Used to check a candidate grasp's
+/// reachability before moving.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the IK problem plus the stopping rule"
+)]
+pub fn reach(
+    model: &RobotModel,
+    q_start: &DVector<f64>,
+    controlled: &Controlled,
+    task: &super::FrameTask,
+    posture: &dyn Task,
+    limits: &[&dyn Limit],
+    dt_secs: f64,
+    ticks: usize,
+    tolerance: (f64, f64),
+) -> Option<DVector<f64>> {
+    let mut solver = IkSolver::new();
+    let mut data = KinematicsData::new(model);
+    let mut q = q_start.clone();
+    for _ in 0..ticks {
+        crate::forward_kinematics(model, &nalgebra::Isometry3::identity(), &q, &mut data);
+        let (dp, dr) = task.residual(&data);
+        if dp < tolerance.0 && dr < tolerance.1 {
+            return Some(q);
+        }
+        let tasks: [&dyn Task; 2] = [task, posture];
+        let v = solver
+            .solve(model, &data, &q, controlled, &tasks, limits, dt_secs)
+            .ok()?;
+        integrate(&mut q, controlled, &v, dt_secs);
+    }
+    None
+}
