@@ -7,9 +7,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use clearbench_sim::objects::Split;
+use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{
-    SimulateOptions, default_fetch_urdf, demo_reach, export_meshes, objects_table,
-    parse_joint_values, simulate, urdf_report,
+    RenderOptions, SimulateOptions, default_fetch_urdf, demo_reach, export_meshes, objects_table,
+    parse_joint_values, render_scene, simulate, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -65,6 +66,36 @@ enum Command {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+    },
+    /// Render one RGB-D frame of a seeded scene from the Fetch's head camera.
+    Render {
+        /// Seed of the scene, appearance, camera jitter and sensor noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Objects on the table (1–4).
+        #[arg(long, default_value_t = 3)]
+        objects: usize,
+        /// Instances from this split.
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
+        /// Depth sensor profile: l515 or ideal.
+        #[arg(long, default_value = "l515")]
+        profile: String,
+        /// Image width, px.
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        /// Image height, px.
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+        /// Focal length fx, px (default: the L515-like 601.3).
+        #[arg(long)]
+        fx: Option<f64>,
+        /// Focal length fy, px.
+        #[arg(long)]
+        fy: Option<f64>,
+        /// Output folder.
+        #[arg(long, default_value = "out/render")]
+        out: PathBuf,
     },
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
@@ -136,6 +167,56 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                         r.sim_secs
                     );
                 }
+            }
+        }
+        Command::Render {
+            seed,
+            objects,
+            split,
+            profile,
+            width,
+            height,
+            fx,
+            fy,
+            out,
+        } => {
+            let defaults = CameraSpec::default();
+            let scale_x = width as f64 / defaults.width_px as f64;
+            let scale_y = height as f64 / defaults.height_px as f64;
+            let camera = CameraSpec {
+                width_px: width,
+                height_px: height,
+                fx: fx.unwrap_or(defaults.fx * scale_x),
+                fy: fy.unwrap_or(defaults.fy * scale_y),
+                cx: defaults.cx * scale_x,
+                cy: defaults.cy * scale_y,
+            };
+            let profile =
+                DepthProfile::from_name(&profile).map_err(clearbench_tasks::TaskError::from)?;
+            let options = RenderOptions {
+                urdf: default_fetch_urdf(),
+                seed,
+                objects,
+                split: match split {
+                    SplitArg::Train => Split::Train,
+                    SplitArg::Test => Split::Test,
+                },
+                profile,
+                camera,
+            };
+            let frame = render_scene(&options)?;
+            let files = write_frame(&frame, profile, seed, &out)?;
+            let transparent = frame.transparent.iter().filter(|&&t| t).count();
+            println!(
+                "rendered {}×{} ({} transparent pixels, {} objects) into {}",
+                width,
+                height,
+                transparent,
+                frame.objects.len(),
+                out.display()
+            );
+            for f in files {
+                println!("  {}", f.display());
             }
         }
         Command::Objects { export } => {

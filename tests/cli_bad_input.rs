@@ -145,3 +145,22 @@ fn manufacturer_urdf_loads_with_warnings_and_json_has_every_link() {
     assert!(link["name"].is_string() && link["position"].as_array().map(Vec::len) == Some(3));
     assert_eq!(link["quaternion"].as_array().map(Vec::len), Some(4));
 }
+
+#[test]
+fn bad_render_input_is_rejected_without_leaving_files() {
+    let out = std::env::temp_dir().join(format!("clearbench-render-bad-{}", std::process::id()));
+    let out_s = out.display().to_string();
+    assert_one_line_error(&["render", "--width", "0", "--out", &out_s], "resolution");
+    assert_one_line_error(&["render", "--fx", "NaN", "--out", &out_s], "fx");
+    assert_one_line_error(
+        &["render", "--profile", "kinect", "--out", &out_s],
+        "kinect",
+    );
+    assert_one_line_error(&["render", "--objects", "9", "--out", &out_s], "--objects");
+    let leftovers = std::fs::read_dir(&out).map(|d| d.count()).unwrap_or(0);
+    assert_eq!(leftovers, 0, "bad input left files in {out_s}");
+    // An output path below a regular file cannot be created.
+    let file = temp_file("not_a_dir", "x");
+    let below = file.join("frames").display().to_string();
+    assert_one_line_error(&["render", "--out", &below], "not_a_dir");
+}

@@ -38,4 +38,7 @@ pub enum SimError {
         /// The value.
         value: f64,
     },
+    /// A camera or rendering parameter that is out of range.
+    #[error("camera: {0}")]
+    Camera(String),
 }

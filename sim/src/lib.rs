@@ -4,6 +4,8 @@
 //! - [`objects`]: the ClearPose categories as generated meshes, instances, split and `s_prior`.
 //! - [`SimRobot`]: a URDF loaded as a fixed-base Rapier multibody with a position motor on
 //!   every movable joint, gravity-compensated so it holds any commanded configuration.
+//! - [`render`]: the synthetic RGB-D camera (ray-traced glass, a depth sensor model that fails
+//!   on it, ground truth).
 //! - [`SimWorld`]: the scene ([`WorldSpec`]) stepped at a fixed timestep ([`TIMESTEP_SECS`]);
 //!   bodies by name, joint positions and velocities, reset from a seed.
 //!
@@ -12,6 +14,7 @@
 mod convert;
 mod error;
 pub mod objects;
+pub mod render;
 mod robot;
 mod world;
 

@@ -2,6 +2,7 @@
 //!
 //! - [`urdf_report`]: the tree and link poses of a URDF (`clearbench urdf`).
 //! - [`objects_table`], [`export_meshes`]: the transparent object library (`clearbench objects`).
+//! - [`render_scene`], [`write_frame`]: one RGB-D frame of a seeded scene (`clearbench render`).
 //! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
 //! - [`ArmController`]: the IK driving the simulated Fetch's motors at [`CONTROL_RATE_HZ`];
 //!   `clearbench demo reach` moves the gripper through targets with it.
@@ -13,6 +14,7 @@ mod control;
 mod demo;
 mod error;
 mod objects_info;
+mod render_cmd;
 mod simulate;
 mod urdf_info;
 
@@ -20,5 +22,8 @@ pub use control::{ArmController, CONTROL_RATE_HZ};
 pub use demo::{ReachResult, demo_reach};
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
+pub use render_cmd::{
+    HEAD_TILT_RAD, RenderOptions, frame_meta, instance_colour, render_scene, write_frame,
+};
 pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
 pub use urdf_info::{UrdfReport, parse_joint_values, urdf_report};

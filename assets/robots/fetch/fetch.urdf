@@ -94,13 +94,13 @@
       <inertia ixx="0.0061" ixy="-0.0" ixz="0.0002" iyy="0.0014" iyz="-0.0001" izz="0.0061"/>
     </inertial>
     <visual>
-      <origin xyz="0.02 0 0.02" rpy="0 0 0"/>
-      <geometry><box size="0.13 0.3 0.09"/></geometry>
+      <origin xyz="-0.02 0 0.02" rpy="0 0 0"/>
+      <geometry><box size="0.12 0.3 0.09"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
-      <origin xyz="0.02 0 0.02" rpy="0 0 0"/>
-      <geometry><box size="0.13 0.3 0.09"/></geometry>
+      <origin xyz="-0.02 0 0.02" rpy="0 0 0"/>
+      <geometry><box size="0.12 0.3 0.09"/></geometry>
     </collision>
   </link>
   <link name="shoulder_pan_link">

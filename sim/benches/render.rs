@@ -1,0 +1,69 @@
+//! One 640×480 RGB-D frame of the Fetch head view of a table with 4 objects
+//! (`cargo bench -p clearbench-sim --bench render`).
+
+use std::path::PathBuf;
+
+use clearbench_robot::fetch::TUCK;
+use clearbench_robot::{PackagePath, UrdfDocument};
+use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
+use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn setup() -> Result<(RenderScene, nalgebra::Isometry3<f64>), Box<dyn std::error::Error>> {
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
+    let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
+    let q0 = doc
+        .model()?
+        .configuration_from_named(TUCK.into_iter().chain([("head_tilt_joint", 0.62)]))?;
+    let objects = ["water_cup_09", "wine_cup_10", "bowl_09", "water_cup_10"]
+        .map(|name| ObjectPlacement {
+            instance: name.into(),
+            world_from_object: None,
+        })
+        .to_vec();
+    let spec = WorldSpec {
+        robot: Some((doc, q0)),
+        objects,
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(spec, 3)?;
+    for _ in 0..60 {
+        world.step();
+    }
+    let camera = world.link_pose("head_camera_rgb_optical_frame")?;
+    Ok((RenderScene::from_world(&mut world, 3)?, camera))
+}
+
+fn render_frame(c: &mut Criterion) {
+    let (scene, world_from_camera) = match setup() {
+        Ok(s) => s,
+        Err(e) => panic!("cannot build the benchmark scene: {e}"),
+    };
+    let camera = CameraSpec::default();
+    if let Ok(frame) = render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3) {
+        let transparent = frame.transparent.iter().filter(|&&t| t).count();
+        println!(
+            "{} triangles, {} rays per frame, {} transparent pixels",
+            scene.triangle_count(),
+            frame.rays_cast,
+            transparent
+        );
+    }
+    let mut group = c.benchmark_group("render");
+    group.sample_size(20);
+    group.bench_function("640x480 rgb-d head view, 4 objects", |b| {
+        b.iter(|| render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3))
+    });
+    group.finish();
+}
+
+#[allow(
+    missing_docs,
+    reason = "criterion_group! generates an undocumented function"
+)]
+mod group {
+    use super::*;
+    criterion_group!(benches, render_frame);
+}
+use group::benches;
+criterion_main!(benches);

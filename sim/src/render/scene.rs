@@ -1,0 +1,377 @@
+//! The triangle scene a frame is rendered from: world geometry, materials and lighting.
+
+use nalgebra::{Isometry3, Point3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::math::Vector as Vec3;
+use urdf_rs::Geometry;
+
+use super::bvh::Bvh;
+use crate::objects::Category;
+use crate::{SimError, SimWorld};
+
+/// A procedural texture on an opaque surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Texture {
+    /// Uniform colour.
+    Plain,
+    /// Wood grain: stripes along x with a wavy distortion.
+    Wood,
+    /// A checkerboard of the given square size, m.
+    Checker(f32),
+    /// Value noise of the given feature size, m.
+    Noise(f32),
+}
+
+/// What a triangle is made of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Surface {
+    /// Diffuse + specular.
+    Opaque {
+        /// Linear RGB albedo.
+        albedo: [f32; 3],
+        /// Texture modulating the albedo.
+        texture: Texture,
+        /// Specular strength.
+        specular: f32,
+    },
+    /// A transparent object.
+    Glass {
+        /// Index of refraction.
+        ior: f32,
+        /// Transmission tint per surface crossing.
+        tint: [f32; 3],
+        /// Instance id (1-based, as in the masks).
+        instance: u16,
+        /// Category id (1-based).
+        category: u8,
+    },
+}
+
+/// A point light.
+#[derive(Clone, Copy, Debug)]
+pub struct Light {
+    /// Position, world frame, m.
+    pub position: Vec3,
+    /// Intensity (1 = nominal).
+    pub intensity: f32,
+}
+
+/// One object of the frame, as ground truth.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ObjectInfo {
+    /// Instance id in the masks (1-based).
+    pub id: u16,
+    /// Instance name.
+    pub instance: String,
+    /// Category.
+    pub category: Category,
+    /// Pose of the canonical frame in the world.
+    #[serde(skip)]
+    pub world_from_object: Isometry3<f64>,
+    /// 3D scale `[x, y, z]`, m.
+    pub size_m: [f64; 3],
+}
+
+/// The scene: a BVH over all triangles with their normals and surfaces, and the light.
+pub struct RenderScene {
+    pub(super) bvh: Bvh,
+    pub(super) normals: Vec<Vec3>,
+    pub(super) surface_of: Vec<u16>,
+    pub(super) surfaces: Vec<Surface>,
+    pub(super) light: Light,
+    /// Objects in instance-id order.
+    pub objects: Vec<ObjectInfo>,
+}
+
+/// Seeded appearance randomisation.
+#[derive(Clone, Debug)]
+struct Look {
+    table_texture: Texture,
+    table_albedo: [f32; 3],
+    light: Light,
+    tint_strength: f32,
+}
+
+fn look(seed: u64, table_top_z: f32) -> Look {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6c6f_6f6b);
+    let table_texture = match rng.random_range(0..3) {
+        0 => Texture::Wood,
+        1 => Texture::Checker(rng.random_range(0.03..0.08)),
+        _ => Texture::Noise(rng.random_range(0.01..0.04)),
+    };
+    let table_albedo = [
+        rng.random_range(0.35..0.8),
+        rng.random_range(0.25..0.6),
+        rng.random_range(0.15..0.5),
+    ];
+    let light = Light {
+        position: Vec3::new(
+            rng.random_range(0.2..1.2),
+            rng.random_range(-1.0..1.0),
+            table_top_z + rng.random_range(1.0..1.8),
+        ),
+        intensity: rng.random_range(0.8..1.2),
+    };
+    Look {
+        table_texture,
+        table_albedo,
+        light,
+        tint_strength: rng.random_range(0.5..1.5),
+    }
+}
+
+/// Accumulates triangles with their surfaces.
+#[derive(Default)]
+struct Builder {
+    triangles: Vec<[Vec3; 3]>,
+    surface_of: Vec<u16>,
+    surfaces: Vec<Surface>,
+}
+
+fn v(p: &Point3<f64>) -> Vec3 {
+    Vec3::new(p.x as f32, p.y as f32, p.z as f32)
+}
+
+impl Builder {
+    fn surface(&mut self, surface: Surface) -> u16 {
+        self.surfaces.push(surface);
+        (self.surfaces.len() - 1) as u16
+    }
+
+    fn push(&mut self, tri: [Vec3; 3], surface: u16) {
+        self.triangles.push(tri);
+        self.surface_of.push(surface);
+    }
+
+    /// An axis-aligned box in the frame `world_from_box`, centred there, outward triangles.
+    fn cuboid(&mut self, world_from_box: &Isometry3<f64>, half: [f64; 3], surface: u16) {
+        let c = |sx: f64, sy: f64, sz: f64| {
+            v(&(world_from_box * Point3::new(sx * half[0], sy * half[1], sz * half[2])))
+        };
+        // Faces as (corner list counter-clockwise seen from outside).
+        let faces = [
+            [
+                c(1., -1., -1.),
+                c(1., 1., -1.),
+                c(1., 1., 1.),
+                c(1., -1., 1.),
+            ],
+            [
+                c(-1., 1., -1.),
+                c(-1., -1., -1.),
+                c(-1., -1., 1.),
+                c(-1., 1., 1.),
+            ],
+            [
+                c(1., 1., -1.),
+                c(-1., 1., -1.),
+                c(-1., 1., 1.),
+                c(1., 1., 1.),
+            ],
+            [
+                c(-1., -1., -1.),
+                c(1., -1., -1.),
+                c(1., -1., 1.),
+                c(-1., -1., 1.),
+            ],
+            [
+                c(-1., -1., 1.),
+                c(1., -1., 1.),
+                c(1., 1., 1.),
+                c(-1., 1., 1.),
+            ],
+            [
+                c(-1., 1., -1.),
+                c(1., 1., -1.),
+                c(1., -1., -1.),
+                c(-1., -1., -1.),
+            ],
+        ];
+        for f in faces {
+            self.push([f[0], f[1], f[2]], surface);
+            self.push([f[0], f[2], f[3]], surface);
+        }
+    }
+
+    /// A cylinder along the local z axis.
+    fn cylinder(
+        &mut self,
+        world_from_cyl: &Isometry3<f64>,
+        radius: f64,
+        length: f64,
+        surface: u16,
+    ) {
+        const N: usize = 24;
+        let h = length / 2.0;
+        let at = |k: usize, z: f64| {
+            let a = std::f64::consts::TAU * (k % N) as f64 / N as f64;
+            v(&(world_from_cyl * Point3::new(radius * a.cos(), radius * a.sin(), z)))
+        };
+        let top = v(&(world_from_cyl * Point3::new(0.0, 0.0, h)));
+        let bottom = v(&(world_from_cyl * Point3::new(0.0, 0.0, -h)));
+        for k in 0..N {
+            self.push([at(k, -h), at(k + 1, -h), at(k + 1, h)], surface);
+            self.push([at(k, -h), at(k + 1, h), at(k, h)], surface);
+            self.push([top, at(k, h), at(k + 1, h)], surface);
+            self.push([bottom, at(k + 1, -h), at(k, -h)], surface);
+        }
+    }
+
+    fn geometry(&mut self, world_from_geom: &Isometry3<f64>, geometry: &Geometry, surface: u16) {
+        match geometry {
+            Geometry::Box { size } => {
+                let [x, y, z] = size.0;
+                self.cuboid(world_from_geom, [x / 2.0, y / 2.0, z / 2.0], surface);
+            }
+            Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
+                self.cylinder(world_from_geom, *radius, *length, surface);
+            }
+            Geometry::Sphere { radius } => {
+                self.cylinder(world_from_geom, *radius, 2.0 * radius, surface);
+            }
+            // Mesh visuals are not rendered (clearbench's Fetch is built from primitives).
+            Geometry::Mesh { .. } => {}
+        }
+    }
+}
+
+fn urdf_pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = p.xyz.0;
+    let [r, pi, ya] = p.rpy.0;
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(x, y, z),
+        nalgebra::UnitQuaternion::from_euler_angles(r, pi, ya),
+    )
+}
+
+impl RenderScene {
+    /// Collects the world's current geometry: floor, table, robot links (URDF visual
+    /// primitives) and objects; `look_seed` draws the table texture, light and tint.
+    pub fn from_world(world: &mut SimWorld, look_seed: u64) -> Result<Self, SimError> {
+        let table = world.spec().table.clone();
+        let table_top = table.as_ref().map_or(0.0, |t| t.top_z()) as f32;
+        let look = look(look_seed, table_top);
+        let mut b = Builder::default();
+
+        // Floor: a large checkered square at z = 0.
+        let floor = b.surface(Surface::Opaque {
+            albedo: [0.55, 0.55, 0.58],
+            texture: Texture::Checker(0.5),
+            specular: 0.05,
+        });
+        b.cuboid(
+            &Isometry3::translation(0.0, 0.0, -0.01),
+            [6.0, 6.0, 0.01],
+            floor,
+        );
+
+        if let Some(table) = &table {
+            let s = b.surface(Surface::Opaque {
+                albedo: look.table_albedo,
+                texture: look.table_texture,
+                specular: 0.15,
+            });
+            let [sx, sy, sz] = table.size_m;
+            let [cx, cy] = table.centre_xy_m;
+            b.cuboid(
+                &Isometry3::translation(cx, cy, sz / 2.0),
+                [sx / 2.0, sy / 2.0, sz / 2.0],
+                s,
+            );
+        }
+
+        if let Some((doc, _)) = world.spec().robot.clone() {
+            let colours: std::collections::HashMap<String, [f32; 3]> = doc
+                .robot
+                .materials
+                .iter()
+                .filter_map(|m| {
+                    m.color.as_ref().map(|c| {
+                        let [r, g, bl, _] = c.rgba.0;
+                        (m.name.clone(), [r as f32, g as f32, bl as f32])
+                    })
+                })
+                .collect();
+            for link in &doc.robot.links {
+                if link.visual.is_empty() {
+                    continue;
+                }
+                let world_from_link = world.link_pose(&link.name)?;
+                for visual in &link.visual {
+                    let albedo = visual
+                        .material
+                        .as_ref()
+                        .and_then(|m| {
+                            m.color
+                                .as_ref()
+                                .map(|c| {
+                                    [c.rgba.0[0] as f32, c.rgba.0[1] as f32, c.rgba.0[2] as f32]
+                                })
+                                .or_else(|| colours.get(&m.name).copied())
+                        })
+                        .unwrap_or([0.6, 0.6, 0.6]);
+                    let s = b.surface(Surface::Opaque {
+                        albedo,
+                        texture: Texture::Plain,
+                        specular: 0.3,
+                    });
+                    b.geometry(
+                        &(world_from_link * urdf_pose(&visual.origin)),
+                        &visual.geometry,
+                        s,
+                    );
+                }
+            }
+        }
+
+        let mut objects = Vec::new();
+        let models: Vec<_> = world.objects().values().cloned().collect();
+        for (k, model) in models.iter().enumerate() {
+            let id = (k + 1) as u16;
+            let pose = world.body_pose(&model.spec.name)?;
+            let t = model.spec.tint;
+            let strength = look.tint_strength as f64;
+            let tint = t.map(|c| (1.0 - (1.0 - c) * strength).clamp(0.0, 1.0) as f32);
+            let s = b.surface(Surface::Glass {
+                ior: model.spec.material.ior() as f32,
+                tint,
+                instance: id,
+                category: model.spec.category.id(),
+            });
+            for tri in &model.mesh.triangles {
+                let p = tri.map(|i| {
+                    let q = model.mesh.vertices[i as usize];
+                    v(&(pose * Point3::new(q[0] as f64, q[1] as f64, q[2] as f64)))
+                });
+                b.push(p, s);
+            }
+            objects.push(ObjectInfo {
+                id,
+                instance: model.spec.name.clone(),
+                category: model.spec.category,
+                world_from_object: pose,
+                size_m: model.size(),
+            });
+        }
+
+        let normals = b
+            .triangles
+            .iter()
+            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero())
+            .collect();
+        Ok(Self {
+            bvh: Bvh::build(&b.triangles),
+            normals,
+            surface_of: b.surface_of,
+            surfaces: b.surfaces,
+            light: look.light,
+            objects,
+        })
+    }
+
+    /// Number of triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.bvh.len()
+    }
+}
