@@ -43,8 +43,9 @@ fn render_frame(c: &mut Criterion) {
     if let Ok(frame) = render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3) {
         let transparent = frame.transparent.iter().filter(|&&t| t).count();
         println!(
-            "{} triangles, {} rays per frame, {} transparent pixels",
+            "{} triangles (BVH {:?}), {} rays per frame, {} transparent pixels",
             scene.triangle_count(),
+            scene.bvh_stats(),
             frame.rays_cast,
             transparent
         );
@@ -53,6 +54,9 @@ fn render_frame(c: &mut Criterion) {
     group.sample_size(20);
     group.bench_function("640x480 rgb-d head view, 4 objects", |b| {
         b.iter(|| render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3))
+    });
+    group.bench_function("640x480 primary rays only (BVH throughput)", |b| {
+        b.iter(|| clearbench_sim::render::cast_primary_rays(&scene, &camera, &world_from_camera))
     });
     group.finish();
 }

@@ -125,6 +125,40 @@ fn depth_mm_be(depth: &[f32]) -> Vec<u8> {
         .collect()
 }
 
+/// RGB, sensor depth and true depth side by side (depth 0.3–2 m as a colour ramp, no return
+/// black): a picture of what the sensor misses.
+fn preview(frame: &Frame) -> Vec<u8> {
+    let (w, h) = (
+        frame.camera.width_px as usize,
+        frame.camera.height_px as usize,
+    );
+    let ramp = |d: f32| -> [u8; 3] {
+        if d <= 0.0 {
+            return [0, 0, 0];
+        }
+        let t = ((d - 0.3) / 1.7).clamp(0.0, 1.0);
+        // Near yellow to far blue.
+        [
+            (255.0 * (1.0 - t)) as u8,
+            (200.0 * (1.0 - 0.6 * t)) as u8,
+            (60.0 + 180.0 * t) as u8,
+        ]
+    };
+    let mut out = Vec::with_capacity(3 * w * h * 3);
+    for v in 0..h {
+        for u in 0..w {
+            out.extend_from_slice(&frame.rgb[v * w + u]);
+        }
+        for u in 0..w {
+            out.extend_from_slice(&ramp(frame.depth_raw[v * w + u]));
+        }
+        for u in 0..w {
+            out.extend_from_slice(&ramp(frame.depth_gt[v * w + u]));
+        }
+    }
+    out
+}
+
 /// A distinct colour per instance id (0 black).
 pub fn instance_colour(id: u16) -> [u8; 3] {
     if id == 0 {
@@ -251,6 +285,15 @@ pub fn write_frame(
             png::BitDepth::Eight,
             &normals,
         )?;
+        let preview = preview(frame);
+        write_png(
+            &tmp.join("preview.png"),
+            3 * w,
+            h,
+            png::ColorType::Rgb,
+            png::BitDepth::Eight,
+            &preview,
+        )?;
         let meta = serde_json::to_string_pretty(&frame_meta(frame, profile, seed))
             .map_err(|e| TaskError::Usage(format!("cannot encode meta.json: {e}")))?;
         let meta_path = tmp.join("meta.json");
@@ -261,6 +304,7 @@ pub fn write_frame(
             "depth_gt.png",
             "mask.png",
             "normals.png",
+            "preview.png",
             "meta.json",
         ])
     })();

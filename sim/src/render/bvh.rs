@@ -1,6 +1,7 @@
 //! A bounding volume hierarchy over triangles for ray casting (binned SAH build, single-ray
 //! stack traversal, nearest child first).
 
+use rapier3d::glamx::Vec3A;
 use rapier3d::math::Vector as Vec3;
 
 /// A ray: origin and unit direction.
@@ -23,8 +24,8 @@ pub struct Hit {
 
 #[derive(Clone, Copy, Debug)]
 struct Node {
-    min: Vec3,
-    max: Vec3,
+    min: Vec3A,
+    max: Vec3A,
     /// Leaf: first triangle index; inner: index of the left child (right is `+ 1`).
     start: u32,
     /// Triangles in a leaf, 0 for inner nodes.
@@ -34,9 +35,9 @@ struct Node {
 /// A triangle prepared for Möller–Trumbore intersection.
 #[derive(Clone, Copy, Debug)]
 struct Tri {
-    v0: Vec3,
-    e1: Vec3,
-    e2: Vec3,
+    v0: Vec3A,
+    e1: Vec3A,
+    e2: Vec3A,
 }
 
 /// A BVH over a triangle soup. Triangle indices in hits refer to the input order.
@@ -68,8 +69,8 @@ impl Bvh {
             .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
             .collect();
         let mut nodes = vec![Node {
-            min: Vec3::ZERO,
-            max: Vec3::ZERO,
+            min: Vec3A::ZERO,
+            max: Vec3A::ZERO,
             start: 0,
             count: triangles.len() as u32,
         }];
@@ -86,8 +87,8 @@ impl Bvh {
                 cmin = cmin.min(centroids[i as usize]);
                 cmax = cmax.max(centroids[i as usize]);
             }
-            nodes[node].min = min;
-            nodes[node].max = max;
+            nodes[node].min = min.into();
+            nodes[node].max = max.into();
             nodes[node].start = first as u32;
             nodes[node].count = count as u32;
             if count <= LEAF_SIZE {
@@ -172,13 +173,26 @@ impl Bvh {
             .map(|&i| {
                 let t = &triangles[i as usize];
                 Tri {
-                    v0: t[0],
-                    e1: t[1] - t[0],
-                    e2: t[2] - t[0],
+                    v0: t[0].into(),
+                    e1: (t[1] - t[0]).into(),
+                    e2: (t[2] - t[0]).into(),
                 }
             })
             .collect();
         Self { nodes, tris, order }
+    }
+
+    /// `(nodes, leaves, largest leaf, mean triangles per leaf)`, for diagnostics.
+    pub fn stats(&self) -> (usize, usize, usize, f64) {
+        let leaves: Vec<u32> = self
+            .nodes
+            .iter()
+            .filter(|n| n.count > 0)
+            .map(|n| n.count)
+            .collect();
+        let max = leaves.iter().copied().max().unwrap_or(0) as usize;
+        let mean = leaves.iter().map(|&c| c as f64).sum::<f64>() / leaves.len().max(1) as f64;
+        (self.nodes.len(), leaves.len(), max, mean)
     }
 
     /// Number of triangles.
@@ -196,18 +210,26 @@ impl Bvh {
         if self.tris.is_empty() {
             return None;
         }
-        let inv = ray.direction.recip();
+        let origin = Vec3A::from(ray.origin);
+        let direction = Vec3A::from(ray.direction);
+        let inv = direction.recip();
         let mut best: Option<Hit> = None;
         let mut t_best = t_max;
-        let mut stack = [0u32; 64];
+        // (node, entry distance): a node whose box starts beyond the best hit so far is
+        // skipped when popped.
+        let mut stack = [(0u32, 0.0f32); 64];
         let mut sp = 1;
         while sp > 0 {
             sp -= 1;
-            let node = &self.nodes[stack[sp] as usize];
+            let (index, t_entry) = stack[sp];
+            if t_entry > t_best {
+                continue;
+            }
+            let node = &self.nodes[index as usize];
             if node.count > 0 {
                 let first = node.start as usize;
                 for k in first..first + node.count as usize {
-                    if let Some(t) = intersect(&self.tris[k], ray, t_min, t_best) {
+                    if let Some(t) = intersect(&self.tris[k], origin, direction, t_min, t_best) {
                         t_best = t;
                         best = Some(Hit {
                             t,
@@ -217,23 +239,27 @@ impl Bvh {
                 }
                 continue;
             }
-            let (l, r) = (node.start as usize, node.start as usize + 1);
-            let tl = slab(&self.nodes[l], ray.origin, inv, t_best);
-            let tr = slab(&self.nodes[r], ray.origin, inv, t_best);
+            let (l, r) = (node.start, node.start + 1);
+            let tl = slab(&self.nodes[l as usize], origin, inv, t_best);
+            let tr = slab(&self.nodes[r as usize], origin, inv, t_best);
             match (tl, tr) {
                 (Some(a), Some(b)) => {
                     // Push the farther child first so the nearer one is visited next.
-                    let (near, far) = if a <= b { (l, r) } else { (r, l) };
-                    stack[sp] = far as u32;
-                    stack[sp + 1] = near as u32;
+                    let (near, far) = if a <= b {
+                        ((l, a), (r, b))
+                    } else {
+                        ((r, b), (l, a))
+                    };
+                    stack[sp] = far;
+                    stack[sp + 1] = near;
                     sp += 2;
                 }
-                (Some(_), None) => {
-                    stack[sp] = l as u32;
+                (Some(a), None) => {
+                    stack[sp] = (l, a);
                     sp += 1;
                 }
-                (None, Some(_)) => {
-                    stack[sp] = r as u32;
+                (None, Some(b)) => {
+                    stack[sp] = (r, b);
                     sp += 1;
                 }
                 (None, None) => {}
@@ -244,7 +270,7 @@ impl Bvh {
 }
 
 #[inline]
-fn slab(node: &Node, origin: Vec3, inv: Vec3, t_max: f32) -> Option<f32> {
+fn slab(node: &Node, origin: Vec3A, inv: Vec3A, t_max: f32) -> Option<f32> {
     let t0 = (node.min - origin) * inv;
     let t1 = (node.max - origin) * inv;
     let near = t0.min(t1).max_element().max(0.0);
@@ -253,20 +279,20 @@ fn slab(node: &Node, origin: Vec3, inv: Vec3, t_max: f32) -> Option<f32> {
 }
 
 #[inline]
-fn intersect(tri: &Tri, ray: &Ray, t_min: f32, t_max: f32) -> Option<f32> {
-    let p = ray.direction.cross(tri.e2);
+fn intersect(tri: &Tri, origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> Option<f32> {
+    let p = direction.cross(tri.e2);
     let det = tri.e1.dot(p);
     if det.abs() < 1e-12 {
         return None;
     }
     let inv_det = 1.0 / det;
-    let s = ray.origin - tri.v0;
+    let s = origin - tri.v0;
     let u = s.dot(p) * inv_det;
     if !(0.0..=1.0).contains(&u) {
         return None;
     }
     let q = s.cross(tri.e1);
-    let v = ray.direction.dot(q) * inv_det;
+    let v = direction.dot(q) * inv_det;
     if v < 0.0 || u + v > 1.0 {
         return None;
     }

@@ -182,9 +182,14 @@ impl RenderScene {
     /// Radiance along `ray`, following glass up to `depth` more interfaces.
     fn trace(&self, ray: &Ray, depth: u32, weight: f32, rays: &mut u64) -> Vec3 {
         *rays += 1;
-        let Some(hit) = self.bvh.cast(ray, EPS, f32::MAX) else {
-            return background(ray.direction);
-        };
+        match self.bvh.cast(ray, EPS, f32::MAX) {
+            Some(hit) => self.shade(ray, &hit, depth, weight, rays),
+            None => background(ray.direction),
+        }
+    }
+
+    /// Radiance leaving the surface `hit` along `-ray`.
+    fn shade(&self, ray: &Ray, hit: &Hit, depth: u32, weight: f32, rays: &mut u64) -> Vec3 {
         let p = ray.origin + ray.direction * hit.t;
         let geometric = self.normals[hit.triangle as usize];
         let n = if geometric.dot(ray.direction) < 0.0 {
@@ -200,8 +205,13 @@ impl RenderScene {
                 specular,
             } => {
                 let base = texture(tex, albedo, p, n);
-                let lit = self.shadow(p + n * EPS, rays) * self.light.intensity;
                 let diffuse = n.dot(to_light).max(0.0);
+                // Surfaces facing away from the light need no shadow ray.
+                let lit = if diffuse > 0.0 {
+                    self.shadow(p + n * EPS, rays) * self.light.intensity
+                } else {
+                    0.0
+                };
                 let half = (to_light - ray.direction).normalize();
                 let spec = n.dot(half).max(0.0).powi(32) * specular;
                 base * (0.28 + 0.8 * diffuse * lit) + Vec3::splat(spec * lit)
@@ -313,12 +323,15 @@ pub fn render(
                     origin,
                     direction: Vec3::new(d.x as f32, d.y as f32, d.z as f32),
                 };
-                let colour = scene.trace(&ray, MAX_BOUNCES, 1.0, &mut rays);
-                out.rgb = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
+                // One camera ray serves colour, ground truth and the sensor.
                 rays += 1;
                 let Some(hit) = scene.bvh.cast(&ray, EPS, f32::MAX) else {
+                    let colour = background(ray.direction);
+                    out.rgb = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
                     continue;
                 };
+                let colour = scene.shade(&ray, &hit, MAX_BOUNCES, 1.0, &mut rays);
+                out.rgb = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
                 // Depth is along the optical axis: t · cos of the ray's angle to it.
                 let z_of = |t: f32| t as f64 * d_cam.z;
                 let gt = z_of(hit.t);
@@ -452,4 +465,37 @@ pub fn project_world_point(frame: &Frame, p: &Point3<f64>) -> Option<[f64; 2]> {
     frame
         .camera
         .project(&(frame.world_from_camera.inverse() * p))
+}
+
+/// Casts one closest-hit ray per pixel (no shading), returning how many hit: the raw ray-cast
+/// throughput of the scene's BVH, for benchmarks.
+pub fn cast_primary_rays(
+    scene: &RenderScene,
+    camera: &CameraSpec,
+    world_from_camera: &Isometry3<f64>,
+) -> usize {
+    let rotation = world_from_camera.rotation;
+    let o = world_from_camera.translation.vector;
+    let origin = Vec3::new(o.x as f32, o.y as f32, o.z as f32);
+    (0..camera.height_px as usize)
+        .into_par_iter()
+        .map(|v| {
+            (0..camera.width_px as usize)
+                .filter(|&u| {
+                    let d = rotation
+                        * Vector3::new(
+                            (u as f64 + 0.5 - camera.cx) / camera.fx,
+                            (v as f64 + 0.5 - camera.cy) / camera.fy,
+                            1.0,
+                        )
+                        .normalize();
+                    let ray = Ray {
+                        origin,
+                        direction: Vec3::new(d.x as f32, d.y as f32, d.z as f32),
+                    };
+                    scene.bvh.cast(&ray, EPS, f32::MAX).is_some()
+                })
+                .count()
+        })
+        .sum()
 }

@@ -121,6 +121,9 @@ fn look(seed: u64, table_top_z: f32) -> Look {
     }
 }
 
+/// Largest side of a tile when large faces are cut up, m.
+const MAX_TILE_M: f32 = 0.2;
+
 /// Accumulates triangles with their surfaces.
 #[derive(Default)]
 struct Builder {
@@ -189,8 +192,24 @@ impl Builder {
             ],
         ];
         for f in faces {
-            self.push([f[0], f[1], f[2]], surface);
-            self.push([f[0], f[2], f[3]], surface);
+            self.quad(f, surface);
+        }
+    }
+
+    /// A planar quad (corners counter-clockwise from outside), cut into tiles of at most
+    /// [`MAX_TILE_M`] so that no huge triangle spoils the BVH's bounds.
+    fn quad(&mut self, f: [Vec3; 4], surface: u16) {
+        let (du, dv) = (f[1] - f[0], f[3] - f[0]);
+        let nu = ((du.length() / MAX_TILE_M).ceil() as usize).clamp(1, 64);
+        let nv = ((dv.length() / MAX_TILE_M).ceil() as usize).clamp(1, 64);
+        let at =
+            |i: usize, j: usize| f[0] + du * (i as f32 / nu as f32) + dv * (j as f32 / nv as f32);
+        for i in 0..nu {
+            for j in 0..nv {
+                let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                self.push([a, b, c], surface);
+                self.push([a, c, d], surface);
+            }
         }
     }
 
@@ -368,6 +387,11 @@ impl RenderScene {
             light: look.light,
             objects,
         })
+    }
+
+    /// BVH statistics `(nodes, leaves, largest leaf, mean leaf size)`.
+    pub fn bvh_stats(&self) -> (usize, usize, usize, f64) {
+        self.bvh.stats()
     }
 
     /// Number of triangles.
