@@ -66,6 +66,24 @@ pub struct SimRobot {
     pub warnings: Vec<String>,
 }
 
+/// Half extents of the box with the link's mass and principal moments (2 cm cube for a
+/// massless or degenerate link), m.
+fn inertia_box_half_extents(inertial: &urdf_rs::Inertial) -> [Real; 3] {
+    let m = inertial.mass.value;
+    let i = &inertial.inertia;
+    let side = |ia: f64, ib: f64, ic: f64| (6.0 * (ib + ic - ia) / m).max(0.0).sqrt();
+    let sides = [
+        side(i.ixx, i.iyy, i.izz),
+        side(i.iyy, i.izz, i.ixx),
+        side(i.izz, i.ixx, i.iyy),
+    ];
+    if m > 0.0 && sides.iter().all(|s| s.is_finite() && *s > 1e-3) {
+        sides.map(|s| (s / 2.0) as Real)
+    } else {
+        [0.01; 3]
+    }
+}
+
 /// Replaces inertia tensors that no rigid body can have (not positive definite, or breaking
 /// the triangle inequality `I1 + I2 >= I3`) by an isotropic tensor of the same trace: Rapier's
 /// multibody solver diverges on them. The Fetch's finger links are such a case
@@ -121,7 +139,34 @@ impl SimRobot {
         let mut robot = doc.robot.clone();
         let warnings = repair_inertias(&mut robot);
         // Mesh filenames are already absolute paths.
-        let urdf = UrdfRobot::from_robot(&robot, options, Path::new("/"));
+        let mut urdf = UrdfRobot::from_robot(&robot, options, Path::new("/"));
+        let mut warnings = warnings;
+        // A mesh that exists but does not load yields no collider in rapier3d-urdf: replace
+        // each such hole with a box of the link's inertia, and say so.
+        for link in &mut urdf.links {
+            let source = &robot.links[link.urdf_link_index];
+            let missing = source.collision.len().saturating_sub(link.colliders.len());
+            if missing > 0 {
+                let half = inertia_box_half_extents(&source.inertial);
+                let o = &source.inertial.origin;
+                let centre = nalgebra::Isometry3::from_parts(
+                    nalgebra::Translation3::new(o.xyz.0[0], o.xyz.0[1], o.xyz.0[2]),
+                    nalgebra::UnitQuaternion::from_euler_angles(o.rpy.0[0], o.rpy.0[1], o.rpy.0[2]),
+                );
+                warnings.push(format!(
+                    "link `{}`: {missing} collision mesh(es) could not be loaded; using a box of the link's inertia",
+                    source.name
+                ));
+                link.colliders.push(rapier3d_urdf::UrdfCollider {
+                    collider: ColliderBuilder::cuboid(half[0], half[1], half[2])
+                        .position(pose_from_isometry(&centre))
+                        .density(0.0)
+                        .friction(1.0)
+                        .build(),
+                    visual: None,
+                });
+            }
+        }
         let body_links: Vec<usize> = urdf.links.iter().map(|l| l.urdf_link_index).collect();
         let joint_ids: Vec<usize> = urdf.joints.iter().map(|j| j.urdf_joint_index).collect();
         let handles = urdf.insert_using_multibody_joints(
@@ -376,6 +421,14 @@ impl SimRobot {
             Some(pose) => pose * model_pose(ancestor).inverse() * model_pose(link),
             None => model_pose(link),
         })
+    }
+
+    /// Colliders attached to the named link's rigid body (0 for frame-only links).
+    pub fn collider_count(&self, link: &str, bodies: &RigidBodySet) -> Result<usize, SimError> {
+        let id = self.model.link_id(link)?;
+        Ok(self.link_bodies[id]
+            .and_then(|h| bodies.get(h))
+            .map_or(0, |b| b.colliders().len()))
     }
 
     /// Rigid bodies of the robot's links.

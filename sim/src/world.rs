@@ -494,6 +494,12 @@ impl SimWorld {
         }
     }
 
+    /// Colliders of a robot link.
+    pub fn link_collider_count(&self, link: &str) -> Result<usize, SimError> {
+        self.robot_or_err()?
+            .collider_count(link, &self.physics.bodies)
+    }
+
     /// Pose of a robot link (any URDF link, frames included) in the world.
     pub fn link_pose(&mut self, link: &str) -> Result<Isometry3<f64>, SimError> {
         self.robot_or_err()?;
