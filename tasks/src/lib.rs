@@ -12,6 +12,7 @@
 
 mod control;
 mod demo;
+mod episode;
 mod error;
 mod objects_info;
 mod render_cmd;
@@ -20,6 +21,7 @@ mod urdf_info;
 
 pub use control::{ArmController, CONTROL_RATE_HZ};
 pub use demo::{ReachResult, demo_reach};
+pub use episode::{PickPlaceOutcome, pick_and_place};
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
 pub use render_cmd::{
