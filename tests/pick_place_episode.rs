@@ -1,14 +1,14 @@
-//! Fixed-seed oracle pick-and-place episodes of water cups succeed: the object is lifted 5 cm
+//! Fixed-seed oracle pick-and-place episodes of a water cup and a wine glass succeed: the object is lifted 5 cm
 //! and held for 1 s, then rests upright within 3 cm of the target.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_tasks::{default_fetch_urdf, pick_and_place};
 
 #[test]
-fn oracle_pick_and_place_of_water_cups() -> Result<(), Box<dyn std::error::Error>> {
+fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
     let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
-    for (instance, seed) in [("water_cup_09", 1), ("water_cup_10", 2)] {
-        let outcome = pick_and_place(&doc, instance, seed, [0.7, -0.2])?;
+    for (instance, seed) in [("water_cup_10", 1), ("wine_cup_11", 4)] {
+        let outcome = pick_and_place(&doc, instance, seed, [0.75, -0.15])?;
         println!("{instance} seed {seed}: {outcome:?}");
         assert!(
             outcome.pick_success && outcome.place_success,

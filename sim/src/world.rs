@@ -73,7 +73,8 @@ pub struct WorldSpec {
     /// Friction of the objects (default 0.7).
     pub object_friction: f64,
     /// Region of the table top where random placements go, `[x_min, x_max, y_min, y_max]` in
-    /// the world frame, m (default 0.6–0.8 × −0.3–0.3: within the Fetch's reach).
+    /// the world frame, m (default 0.68–0.85 × −0.25–0.25: within the Fetch's reach, clear of the
+    /// table edge for the forearm).
     pub placement_region_m: [f64; 4],
 }
 
@@ -86,7 +87,7 @@ impl Default for WorldSpec {
             objects: Vec::new(),
             decomposition: DecompositionParams::default(),
             object_friction: 0.7,
-            placement_region_m: [0.6, 0.8, -0.3, 0.3],
+            placement_region_m: [0.68, 0.85, -0.25, 0.25],
         }
     }
 }

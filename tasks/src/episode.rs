@@ -1,6 +1,7 @@
 //! One pick-and-place episode with ground-truth (oracle) object poses: the first piece of the
-//! benchmark (work in progress: on 8 seeded cup episodes it picks 4 and places 2; the
-//! benchmark issue tracks getting this to the paper's success rates).
+//! benchmark. Work in progress: over 20 seeded episodes of the five test cups it picks 15 and
+//! places 12 (the light acrylic `water_cup_09` gets knocked over on approach; wine glasses
+//! tilt or shift on release); the benchmark issue tracks reaching the paper's success rates.
 
 use clearbench_robot::fetch::{GRIPPER_LINK, READY};
 use clearbench_robot::ik::{
@@ -116,7 +117,7 @@ pub fn pick_and_place(
     // Approach open, close, lift.
     controller.grip(&mut world, &GripperCommand::open(0.05, 60.0))?;
     // Come in from above the pre-grasp pose so that the arm never sweeps through the object.
-    let above = nalgebra::Translation3::new(0.0, 0.0, 0.15) * grasp.pre_grasp;
+    let above = nalgebra::Translation3::new(0.0, 0.0, 0.25) * grasp.pre_grasp;
     controller.follow(&mut world, &CartesianMove::new(start, above, &limits)?, 0.2)?;
     controller.follow(
         &mut world,

@@ -222,12 +222,12 @@
       <inertia ixx="0.0013" ixy="-0.0" ixz="0.0" iyy="0.0019" iyz="-0.0" izz="0.0024"/>
     </inertial>
     <visual>
-      <origin xyz="-0.085 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.1 0 0" rpy="0 0 0"/>
       <geometry><box size="0.09 0.13 0.06"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="-0.085 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.1 0 0" rpy="0 0 0"/>
       <geometry><box size="0.09 0.13 0.06"/></geometry>
     </collision>
   </link>
@@ -238,13 +238,13 @@
       <inertia ixx="0.002" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="-0.01 -0.0074 0" rpy="0 0 0"/>
-      <geometry><box size="0.06 0.014 0.03"/></geometry>
+      <origin xyz="0 -0.0074 0" rpy="0 0 0"/>
+      <geometry><box size="0.07 0.014 0.03"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
-      <origin xyz="-0.01 -0.0074 0" rpy="0 0 0"/>
-      <geometry><box size="0.06 0.014 0.03"/></geometry>
+      <origin xyz="0 -0.0074 0" rpy="0 0 0"/>
+      <geometry><box size="0.07 0.014 0.03"/></geometry>
     </collision>
   </link>
   <link name="l_gripper_finger_link">
@@ -254,13 +254,13 @@
       <inertia ixx="0.002" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="-0.01 0.0074 0" rpy="0 0 0"/>
-      <geometry><box size="0.06 0.014 0.03"/></geometry>
+      <origin xyz="0 0.0074 0" rpy="0 0 0"/>
+      <geometry><box size="0.07 0.014 0.03"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
-      <origin xyz="-0.01 0.0074 0" rpy="0 0 0"/>
-      <geometry><box size="0.06 0.014 0.03"/></geometry>
+      <origin xyz="0 0.0074 0" rpy="0 0 0"/>
+      <geometry><box size="0.07 0.014 0.03"/></geometry>
     </collision>
   </link>
   <link name="bellows_link">
