@@ -68,7 +68,7 @@ fn nan_targets_and_bad_gains_are_rejected() -> Result<(), Box<dyn std::error::Er
         ));
     }
     assert!(matches!(
-        DampingTask::new(-1.0),
+        DampingTask::new(&model, -1.0),
         Err(RobotError::InvalidParameter { .. })
     ));
     assert!(matches!(

@@ -128,3 +128,17 @@ fn task_jacobians_match_finite_differences() -> Result<(), Box<dyn std::error::E
     assert!(worst.0 < 1e-6 && worst.1 < 1e-6, "{worst:?}");
     Ok(())
 }
+
+#[test]
+fn damping_task_costs_c_times_the_displacement_squared() -> Result<(), Box<dyn std::error::Error>> {
+    use clearbench_robot::ik::DampingTask;
+    let model = fetch()?;
+    let controlled = Controlled::fetch_arm(&model)?;
+    let q = model.zero_configuration();
+    let data = fk(&model, &q);
+    let objective = DampingTask::new(&model, 0.3)?.qp_objective(&model, &data, &q, &controlled);
+    let expected = DMatrix::<f64>::identity(controlled.len(), controlled.len()) * 0.3;
+    assert!((objective.hessian - expected).abs().max() < 1e-15);
+    assert!(objective.linear.abs().max() == 0.0);
+    Ok(())
+}

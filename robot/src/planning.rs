@@ -169,6 +169,18 @@ pub fn plan_side_grasp(
     })
 }
 
+/// The held object upright with its centre at `centre`, keeping the yaw it had in the hand.
+fn upright_at(grasp: &GraspPlan, centre: &Point3<f64>) -> Isometry3<f64> {
+    let held_yaw = (grasp.grasp * grasp.gripper_from_object)
+        .rotation
+        .euler_angles()
+        .2;
+    Isometry3::from_parts(
+        Translation3::from(centre.coords),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, held_yaw),
+    )
+}
+
 /// Where and how to put a held object down.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlacePlan {
@@ -189,21 +201,15 @@ pub fn plan_place(
     offset_m: f64,
     retreat_m: f64,
 ) -> PlacePlan {
-    let object_from_gripper = grasp.gripper_from_object.inverse();
-    // Upright, keeping the yaw the object had in the hand.
-    let held_yaw = (grasp.grasp * grasp.gripper_from_object)
-        .rotation
-        .euler_angles()
-        .2;
-    let world_from_object = Isometry3::from_parts(
-        Translation3::new(
+    let world_from_object = upright_at(
+        grasp,
+        &Point3::new(
             target.x,
             target.y,
             target.z + object_size_m[2] / 2.0 + offset_m,
         ),
-        UnitQuaternion::from_euler_angles(0.0, 0.0, held_yaw),
     );
-    let place = world_from_object * object_from_gripper;
+    let place = world_from_object * grasp.gripper_from_object.inverse();
     let pre_place = Translation3::new(0.0, 0.0, 0.08) * place;
     let retreat = place * Translation3::new(-retreat_m, 0.0, 0.0);
     PlacePlan {
@@ -247,14 +253,7 @@ pub fn plan_pour(
         bowl_centre.y - towards.y * cup_radius,
         bowl_top + clearance_m + cup_size_m[2] / 2.0,
     );
-    let held_yaw = (grasp.grasp * grasp.gripper_from_object)
-        .rotation
-        .euler_angles()
-        .2;
-    let upright = Isometry3::from_parts(
-        Translation3::from(cup_centre.coords),
-        UnitQuaternion::from_euler_angles(0.0, 0.0, held_yaw),
-    );
+    let upright = upright_at(grasp, &cup_centre);
     // Tilting the top towards the bowl: rotate about the horizontal axis z × towards.
     let tilt_axis = Vector3::z().cross(&towards).normalize();
     let tilt = UnitQuaternion::from_axis_angle(&Unit::new_normalize(tilt_axis), tilt_rad);

@@ -235,7 +235,7 @@ impl Task for PostureTask {
         _: &DVector<f64>,
         controlled: &Controlled,
     ) -> DMatrix<f64> {
-        controlled.select_columns(&DMatrix::identity(model.n_dof(), model.n_dof()))
+        identity_on(model, controlled)
     }
 
     fn weights(&self) -> DVector<f64> {
@@ -251,24 +251,31 @@ impl Task for PostureTask {
     }
 }
 
+/// `∂q/∂q` over the controlled joints: the identity's controlled columns `(n_dof x n)`.
+fn identity_on(model: &RobotModel, controlled: &Controlled) -> DMatrix<f64> {
+    controlled.select_columns(&DMatrix::identity(model.n_dof(), model.n_dof()))
+}
+
 /// Penalise joint motion itself: error 0, Jacobian the identity, so the cost is `½ c ‖Δq‖²`.
 #[derive(Clone, Debug)]
 pub struct DampingTask {
     cost: f64,
+    n_dof: usize,
 }
 
 impl DampingTask {
-    /// A damping task with `cost` per rad (or m) of displacement.
-    pub fn new(cost: f64) -> Result<Self, RobotError> {
+    /// A damping task on `model`'s joints with `cost` per rad (or m) of displacement.
+    pub fn new(model: &RobotModel, cost: f64) -> Result<Self, RobotError> {
         Ok(Self {
             cost: check_non_negative("damping task cost", cost)?,
+            n_dof: model.n_dof(),
         })
     }
 }
 
 impl Task for DampingTask {
-    fn error(&self, model: &RobotModel, _: &KinematicsData, _: &DVector<f64>) -> DVector<f64> {
-        DVector::zeros(model.n_dof())
+    fn error(&self, _: &RobotModel, _: &KinematicsData, _: &DVector<f64>) -> DVector<f64> {
+        DVector::zeros(self.n_dof)
     }
 
     fn jacobian(
@@ -278,12 +285,11 @@ impl Task for DampingTask {
         _: &DVector<f64>,
         controlled: &Controlled,
     ) -> DMatrix<f64> {
-        controlled.select_columns(&DMatrix::identity(model.n_dof(), model.n_dof()))
+        identity_on(model, controlled)
     }
 
-    /// Unused: [`Task::qp_objective`] is overridden; the cost is the same on every joint.
     fn weights(&self) -> DVector<f64> {
-        DVector::from_element(1, self.cost)
+        DVector::from_element(self.n_dof, self.cost)
     }
 
     fn gain(&self) -> f64 {
@@ -292,19 +298,5 @@ impl Task for DampingTask {
 
     fn lm_damping(&self) -> f64 {
         0.0
-    }
-
-    fn qp_objective(
-        &self,
-        _: &RobotModel,
-        _: &KinematicsData,
-        _: &DVector<f64>,
-        controlled: &Controlled,
-    ) -> Objective {
-        let n = controlled.len();
-        Objective {
-            hessian: DMatrix::identity(n, n) * self.cost,
-            linear: DVector::zeros(n),
-        }
     }
 }
