@@ -199,9 +199,14 @@ impl Builder {
     /// A planar quad (corners counter-clockwise from outside), cut into tiles of at most
     /// [`MAX_TILE_M`] so that no huge triangle spoils the BVH's bounds.
     fn quad(&mut self, f: [Vec3; 4], surface: u16) {
+        self.tiled_quad(f, surface, MAX_TILE_M);
+    }
+
+    /// [`Builder::quad`] with tiles of at most `tile_m`.
+    fn tiled_quad(&mut self, f: [Vec3; 4], surface: u16, tile_m: f32) {
         let (du, dv) = (f[1] - f[0], f[3] - f[0]);
-        let nu = ((du.length() / MAX_TILE_M).ceil() as usize).clamp(1, 64);
-        let nv = ((dv.length() / MAX_TILE_M).ceil() as usize).clamp(1, 64);
+        let nu = ((du.length() / tile_m).ceil() as usize).clamp(1, 64);
+        let nv = ((dv.length() / tile_m).ceil() as usize).clamp(1, 64);
         let at =
             |i: usize, j: usize| f[0] + du * (i as f32 / nu as f32) + dv * (j as f32 / nv as f32);
         for i in 0..nu {
@@ -279,10 +284,16 @@ impl RenderScene {
             texture: Texture::Checker(0.5),
             specular: 0.05,
         });
-        b.cuboid(
-            &Isometry3::translation(0.0, 0.0, -0.01),
-            [6.0, 6.0, 0.01],
+        // Only its top face, in metre tiles: the floor is large but seen only beyond the table.
+        b.tiled_quad(
+            [
+                Vec3::new(-6.0, -6.0, 0.0),
+                Vec3::new(6.0, -6.0, 0.0),
+                Vec3::new(6.0, 6.0, 0.0),
+                Vec3::new(-6.0, 6.0, 0.0),
+            ],
             floor,
+            1.0,
         );
 
         if let Some(table) = &table {
