@@ -27,6 +27,15 @@ enum SplitArg {
     Test,
 }
 
+impl From<SplitArg> for Split {
+    fn from(split: SplitArg) -> Self {
+        match split {
+            SplitArg::Train => Split::Train,
+            SplitArg::Test => Split::Test,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum DemoCommand {
     /// Move the simulated gripper through the corners of a square with the IK controller.
@@ -197,10 +206,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 urdf: default_fetch_urdf(),
                 seed,
                 objects,
-                split: match split {
-                    SplitArg::Train => Split::Train,
-                    SplitArg::Test => Split::Test,
-                },
+                split: split.into(),
                 profile,
                 camera,
             };
@@ -243,10 +249,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 seconds,
                 seed,
                 objects,
-                split: match split {
-                    SplitArg::Train => Split::Train,
-                    SplitArg::Test => Split::Test,
-                },
+                split: split.into(),
             };
             let report = simulate(&options)?;
             for warning in &report.warnings {
