@@ -1,7 +1,7 @@
 //! One pick-and-place episode with ground-truth (oracle) object poses: the first piece of the
 //! benchmark. Work in progress: over 20 seeded episodes of the five test cups it picks 18 and
-//! places 16 (the light acrylic `water_cup_09` gets knocked over on approach; wine glasses
-//! tilt or shift on release); the benchmark issue tracks reaching the paper's success rates.
+//! places 16 (the light acrylic `water_cup_09` gets knocked over on approach; cups slip in the
+//! hand); the benchmark issue tracks reaching the paper's success rates.
 
 use clearbench_robot::fetch::{GRIPPER_LINK, READY};
 use clearbench_robot::ik::{
