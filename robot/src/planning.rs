@@ -48,6 +48,12 @@ pub struct GraspParams {
     pub clearance_m: f64,
     /// Approach directions tried around the symmetry axis (default 16).
     pub candidates: usize,
+    /// Height of the surface the object stands on, m, if known (default `None`).
+    pub support_z_m: Option<f64>,
+    /// Least height of the grasp point above that surface, m (default 0.055: the Fetch's
+    /// wrist, 4.5 cm in radius, stays clear of the table). Short objects are grasped above
+    /// their centre, along their axis, to keep it.
+    pub min_grasp_height_m: f64,
 }
 
 impl Default for GraspParams {
@@ -58,6 +64,8 @@ impl Default for GraspParams {
             lift_m: 0.10,
             clearance_m: 0.02,
             candidates: 16,
+            support_z_m: None,
+            min_grasp_height_m: 0.055,
         }
     }
 }
@@ -112,7 +120,15 @@ pub fn plan_side_grasp(
         });
     }
     let axis = target.axis();
-    let centre = target.centre();
+    let mut centre = target.centre();
+    if let Some(support) = params.support_z_m {
+        // Raise the grasp point along the axis until it clears the surface (upright objects).
+        let lack = support + params.min_grasp_height_m - centre.z;
+        if lack > 0.0 && axis.z > 0.5 {
+            let half_height = target.size_m[2] / 2.0;
+            centre += axis * (lack / axis.z).min(half_height * 0.8);
+        }
+    }
     // A basis of the plane orthogonal to the axis, `u` facing away from the robot.
     let away = centre - robot_base;
     let away_in_plane = away - axis * away.dot(&axis);
@@ -300,6 +316,26 @@ mod tests {
         assert!(plan.approach.dot(&facing) > 0.99);
         // Fingers close horizontally.
         assert!((plan.grasp.rotation * Vector3::y()).z.abs() < 1e-12);
+        Ok(())
+    }
+
+    #[test]
+    fn short_objects_are_grasped_above_their_centre() -> Result<(), RobotError> {
+        let mut low = cup("water_cup_09", 0.7, 0.0, 0.07);
+        low.world_from_object = Isometry3::translation(0.7, 0.0, 0.72 + 0.042);
+        low.size_m[2] = 0.084;
+        let params = GraspParams {
+            support_z_m: Some(0.72),
+            ..GraspParams::default()
+        };
+        let plan = plan_side_grasp(&low, &[], &Point3::origin(), &params, &mut |_| true)?;
+        assert!((plan.grasp.translation.z - (0.72 + 0.055)).abs() < 1e-12);
+        let tall = cup("water_cup_10", 0.7, 0.0, 0.07);
+        let plan = plan_side_grasp(&tall, &[], &Point3::origin(), &params, &mut |_| true)?;
+        assert!(
+            (plan.grasp.translation.z - 0.78).abs() < 1e-12,
+            "tall cups at the centre"
+        );
         Ok(())
     }
 
