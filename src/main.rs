@@ -9,8 +9,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{
-    RenderOptions, SimulateOptions, default_fetch_urdf, demo_reach, export_meshes, objects_table,
-    parse_joint_values, render_scene, simulate, urdf_report, write_frame,
+    BenchOptions, PoseSource, RenderOptions, SimulateOptions, bench_pick_place, default_fetch_urdf,
+    demo_reach, export_meshes, objects_table, parse_joint_values, render_scene, results_table,
+    simulate, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -36,6 +37,51 @@ impl From<SplitArg> for Split {
     }
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum PoseSourceArg {
+    Oracle,
+    NoisyOracle,
+    Transnet,
+    Baseline,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The paper's pick-and-place experiment: pick a cup, place it upright on a target.
+    PickPlace {
+        /// Episodes per object category.
+        #[arg(long, default_value_t = 20)]
+        episodes: usize,
+        /// Seed of the episode list.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where object poses come from.
+        #[arg(long, value_enum, default_value = "oracle")]
+        pose_source: PoseSourceArg,
+        /// noisy-oracle: translation noise σ, m.
+        #[arg(long, default_value_t = 0.01)]
+        noise_translation: f64,
+        /// noisy-oracle: rotation noise σ, degrees.
+        #[arg(long, default_value_t = 5.0)]
+        noise_rotation: f64,
+        /// noisy-oracle: relative scale noise σ.
+        #[arg(long, default_value_t = 0.05)]
+        noise_scale: f64,
+        /// Object categories, comma separated.
+        #[arg(long, default_value = "water_cup,wine_cup")]
+        objects: String,
+        /// Instances from this split.
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
+        /// Episodes run in parallel.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Output folder for results.json.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
+}
+
 #[derive(Subcommand)]
 enum DemoCommand {
     /// Move the simulated gripper through the corners of a square with the IK controller.
@@ -54,6 +100,9 @@ enum DemoCommand {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Benchmarks with success rates, headless.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Scripted robot demos in the simulated world.
     #[command(subcommand)]
     Demo(DemoCommand),
@@ -160,6 +209,56 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             } else {
                 print!("{}", report.text);
             }
+        }
+        Command::Bench(BenchCommand::PickPlace {
+            episodes,
+            seed,
+            pose_source,
+            noise_translation,
+            noise_rotation,
+            noise_scale,
+            objects,
+            split,
+            jobs,
+            out,
+        }) => {
+            let pose_source = match pose_source {
+                PoseSourceArg::Oracle => PoseSource::Oracle,
+                PoseSourceArg::NoisyOracle => PoseSource::NoisyOracle {
+                    translation_m: noise_translation,
+                    rotation_deg: noise_rotation,
+                    scale_rel: noise_scale,
+                },
+                PoseSourceArg::Transnet | PoseSourceArg::Baseline => {
+                    return Err(clearbench_tasks::TaskError::Usage(
+                        "--pose-source transnet/baseline: the perception models are not built yet (use oracle or noisy-oracle)".into(),
+                    ));
+                }
+            };
+            let categories = objects
+                .split(',')
+                .map(|name| {
+                    clearbench_sim::objects::Category::from_name(name.trim()).ok_or_else(|| {
+                        clearbench_tasks::TaskError::Usage(format!(
+                            "--objects: unknown category `{}` (bowl, water_cup, wine_cup)",
+                            name.trim()
+                        ))
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let options = BenchOptions {
+                urdf: default_fetch_urdf(),
+                episodes,
+                seed,
+                categories,
+                pose_source,
+                jobs,
+                split: split.into(),
+                out: out.clone(),
+            };
+            let document = bench_pick_place(&options)?;
+            print!("{}", results_table(&document));
+            println!("results: {}", out.join("results.json").display());
         }
         Command::Demo(DemoCommand::Reach { side, urdf, json }) => {
             let results = demo_reach(&urdf.unwrap_or_else(default_fetch_urdf), side)?;

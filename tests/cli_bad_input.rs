@@ -164,3 +164,72 @@ fn bad_render_input_is_rejected_without_leaving_files() {
     let below = file.join("frames").display().to_string();
     assert_one_line_error(&["render", "--out", &below], "not_a_dir");
 }
+
+#[test]
+fn bad_bench_flags_are_rejected() {
+    assert_one_line_error(&["bench", "pick-place", "--episodes", "0"], "--episodes");
+    assert_one_line_error(&["bench", "pick-place", "--objects", "mug"], "mug");
+    assert_one_line_error(
+        &["bench", "pick-place", "--pose-source", "transnet"],
+        "transnet",
+    );
+}
+
+#[test]
+fn bench_writes_the_table_and_results_json() {
+    let out = std::env::temp_dir().join(format!("clearbench-bench-{}", std::process::id()));
+    let out_s = out.display().to_string();
+    let run = Command::new(env!("CARGO_BIN_EXE_clearbench"))
+        .args([
+            "bench",
+            "pick-place",
+            "--episodes",
+            "1",
+            "--objects",
+            "water_cup",
+            "--seed",
+            "3",
+            "--out",
+            &out_s,
+        ])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let table = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        table.contains("#Pick") && table.contains("water_cup"),
+        "{table}"
+    );
+    let text = std::fs::read_to_string(out.join("results.json")).unwrap_or_else(|e| panic!("{e}"));
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(json["task"], "pick-place");
+    assert_eq!(json["seed"], 3);
+    let episode = &json["episodes"][0];
+    for key in [
+        "index",
+        "seed",
+        "category",
+        "instance",
+        "pick_success",
+        "place_success",
+        "pose_error",
+        "failure",
+        "wall_secs",
+        "sim_secs",
+    ] {
+        assert!(
+            episode.get(key).is_some(),
+            "episode lacks `{key}`: {episode}"
+        );
+    }
+    let pick = &json["summary"]["water_cup"]["pick"];
+    for key in ["successes", "attempts", "rate", "ci95"] {
+        assert!(pick.get(key).is_some(), "summary lacks `{key}`");
+    }
+    std::fs::remove_dir_all(&out).ok();
+}

@@ -2,13 +2,13 @@
 //! and held for 1 s, then rests upright within 3 cm of the target.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_tasks::{default_fetch_urdf, pick_and_place};
+use clearbench_tasks::{PoseSource, default_fetch_urdf, pick_and_place};
 
 #[test]
 fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
     let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
     for (instance, seed) in [("water_cup_10", 1), ("wine_cup_11", 4)] {
-        let outcome = pick_and_place(&doc, instance, seed, [0.75, -0.15])?;
+        let outcome = pick_and_place(&doc, instance, seed, [0.75, -0.15], &PoseSource::Oracle)?;
         println!("{instance} seed {seed}: {outcome:?}");
         assert!(
             outcome.pick_success && outcome.place_success,

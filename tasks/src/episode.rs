@@ -14,9 +14,80 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::{ArmController, TaskError};
 
+/// Where the robot's object pose estimate comes from.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum PoseSource {
+    /// The ground-truth pose and scale.
+    Oracle,
+    /// Ground truth plus seeded Gaussian noise.
+    NoisyOracle {
+        /// Translation noise σ per axis, m.
+        translation_m: f64,
+        /// Rotation noise σ, degrees (about a random axis).
+        rotation_deg: f64,
+        /// Relative scale noise σ.
+        scale_rel: f64,
+    },
+}
+
+/// How far the estimate was from the truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PoseError {
+    /// Translation error, m.
+    pub translation_m: f64,
+    /// Error of the symmetry axis, degrees.
+    pub rotation_deg: f64,
+    /// Largest relative scale error.
+    pub scale_rel: f64,
+}
+
+impl PoseSource {
+    /// The estimate of an object with pose `truth` and `size`, drawn with `seed`.
+    fn estimate(
+        &self,
+        truth: &Isometry3<f64>,
+        size: [f64; 3],
+        seed: u64,
+    ) -> (Isometry3<f64>, [f64; 3]) {
+        match *self {
+            PoseSource::Oracle => (*truth, size),
+            PoseSource::NoisyOracle {
+                translation_m,
+                rotation_deg,
+                scale_rel,
+            } => {
+                use rand::SeedableRng;
+                use rand_distr::{Distribution, Normal, UnitSphere};
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7053_6e6f);
+                let normal = |sigma: f64| {
+                    Normal::new(0.0, sigma.max(0.0)).unwrap_or_else(|_| unreachable!())
+                };
+                let mut gauss = |sigma: f64| normal(sigma).sample(&mut rng);
+                let dt = Vector3::new(
+                    gauss(translation_m),
+                    gauss(translation_m),
+                    gauss(translation_m),
+                );
+                let angle = gauss(rotation_deg).to_radians();
+                let scale = 1.0 + gauss(scale_rel);
+                let [ax, ay, az]: [f64; 3] = UnitSphere.sample(&mut rng);
+                let axis = nalgebra::Unit::new_normalize(Vector3::new(ax, ay, az));
+                let pose = Isometry3::from_parts(
+                    nalgebra::Translation3::from(truth.translation.vector + dt),
+                    nalgebra::UnitQuaternion::from_axis_angle(&axis, angle) * truth.rotation,
+                );
+                (pose, size.map(|s| s * scale.max(0.1)))
+            }
+        }
+    }
+}
+
 /// The outcome of one pick-and-place episode.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct PickPlaceOutcome {
+    /// Estimate error of the pose source.
+    pub pose_error: PoseError,
     /// The object was ≥ 5 cm above the table and still held after 1 s.
     pub pick_success: bool,
     /// The object rests upright (< 10°) within 3 cm of the target, released.
@@ -44,6 +115,7 @@ pub fn pick_and_place(
     instance: &str,
     seed: u64,
     place_xy: [f64; 2],
+    pose_source: &PoseSource,
 ) -> Result<PickPlaceOutcome, TaskError> {
     let model: RobotModel = doc.model()?;
     let ready = model.configuration_from_named(READY)?;
@@ -64,10 +136,23 @@ pub fn pick_and_place(
     controller.follow(&mut world, &hold(start, 0.3)?, 0.0)?;
 
     let object = world.objects()[instance].clone();
+    let truth = world.body_pose(instance)?;
+    let (world_from_object, size_m) = pose_source.estimate(&truth, object.size(), seed);
+    let pose_error = PoseError {
+        translation_m: (world_from_object.translation.vector - truth.translation.vector).norm(),
+        rotation_deg: (world_from_object.rotation * Vector3::z())
+            .angle(&(truth.rotation * Vector3::z()))
+            .to_degrees(),
+        scale_rel: size_m
+            .iter()
+            .zip(object.size())
+            .map(|(e, t)| (e / t - 1.0).abs())
+            .fold(0.0, f64::max),
+    };
     let estimate = ObjectEstimate {
         name: instance.to_owned(),
-        world_from_object: world.body_pose(instance)?,
-        size_m: object.size(),
+        world_from_object,
+        size_m,
     };
     // Reachability by running the IK kinematically from the ready pose.
     let controlled = Controlled::fetch_arm(&model)?;
@@ -101,6 +186,7 @@ pub fn pick_and_place(
         Ok(g) => g,
         Err(e) => {
             return Ok(PickPlaceOutcome {
+                pose_error,
                 pick_success: false,
                 place_success: false,
                 failure: Some(e.to_string()),
@@ -146,6 +232,7 @@ pub fn pick_and_place(
     let pick_success = bottom - table_z >= 0.05 && held;
     if !pick_success {
         return Ok(PickPlaceOutcome {
+            pose_error,
             pick_success,
             place_success: false,
             failure: Some(format!(
@@ -187,6 +274,7 @@ pub fn pick_and_place(
     let resting = (placed.translation.z - object.size()[2] / 2.0 - table_z).abs() < 0.01;
     let place_success = tilt < 10.0 && error < 0.03 && resting;
     Ok(PickPlaceOutcome {
+        pose_error,
         pick_success,
         place_success,
         failure: (!place_success).then(|| {

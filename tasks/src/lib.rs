@@ -3,6 +3,7 @@
 //! - [`urdf_report`]: the tree and link poses of a URDF (`clearbench urdf`).
 //! - [`objects_table`], [`export_meshes`]: the transparent object library (`clearbench objects`).
 //! - [`render_scene`], [`write_frame`]: one RGB-D frame of a seeded scene (`clearbench render`).
+//! - [`bench_pick_place`]: the pick-and-place benchmark (`clearbench bench pick-place`).
 //! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
 //! - [`ArmController`]: the IK driving the simulated Fetch's motors at [`CONTROL_RATE_HZ`];
 //!   `clearbench demo reach` moves the gripper through targets with it.
@@ -10,6 +11,7 @@
 //! Errors are [`TaskError`]s caused by the user's input; the binary prints them on one line
 //! and exits with code 2.
 
+mod bench;
 mod control;
 mod demo;
 mod episode;
@@ -19,9 +21,12 @@ mod render_cmd;
 mod simulate;
 mod urdf_info;
 
+pub use bench::{
+    BenchOptions, EpisodeResult, PLACE_TARGET_XY, Rate, bench_pick_place, results_table,
+};
 pub use control::{ArmController, CONTROL_RATE_HZ};
 pub use demo::{ReachResult, demo_reach};
-pub use episode::{PickPlaceOutcome, pick_and_place};
+pub use episode::{PickPlaceOutcome, PoseError, PoseSource, pick_and_place};
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
 pub use render_cmd::{

@@ -1,0 +1,259 @@
+//! `clearbench bench pick-place`: seeded pick-and-place episodes in parallel, the paper's
+//! success-rate table and `results.json`.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clearbench_robot::{PackagePath, UrdfDocument};
+use clearbench_sim::objects::{Category, Split, library};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use crate::{PickPlaceOutcome, PoseError, PoseSource, TaskError, pick_and_place};
+
+/// Options of a benchmark run.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// The robot's URDF.
+    pub urdf: PathBuf,
+    /// Episodes per object category (the paper runs 20).
+    pub episodes: usize,
+    /// Seed of the episode list.
+    pub seed: u64,
+    /// Categories to pick (default water_cup, wine_cup).
+    pub categories: Vec<Category>,
+    /// Where the robot's pose estimates come from.
+    pub pose_source: PoseSource,
+    /// Parallel episodes.
+    pub jobs: usize,
+    /// Split the instances come from (default test: novel to the perception models).
+    pub split: Split,
+    /// Output folder for `results.json`.
+    pub out: PathBuf,
+}
+
+/// Where objects are put down, on the table, m.
+pub const PLACE_TARGET_XY: [f64; 2] = [0.75, -0.15];
+
+/// One episode of the list.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EpisodeResult {
+    /// Position in the list.
+    pub index: usize,
+    /// Episode seed.
+    pub seed: u64,
+    /// Object category.
+    pub category: Category,
+    /// Object instance.
+    pub instance: String,
+    /// Pick succeeded.
+    pub pick_success: bool,
+    /// Place succeeded.
+    pub place_success: bool,
+    /// Pose estimate error.
+    pub pose_error: PoseError,
+    /// Failure reason, if any.
+    pub failure: Option<String>,
+    /// Wall time, s.
+    pub wall_secs: f64,
+    /// Simulated time, s.
+    pub sim_secs: f64,
+}
+
+/// Successes out of attempts with a 95 % Wilson interval.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Rate {
+    /// Successes.
+    pub successes: usize,
+    /// Attempts.
+    pub attempts: usize,
+    /// `successes / attempts`.
+    pub rate: f64,
+    /// 95 % Wilson score interval `[low, high]`.
+    pub ci95: [f64; 2],
+}
+
+impl Rate {
+    fn new(successes: usize, attempts: usize) -> Self {
+        let n = attempts.max(1) as f64;
+        let p = successes as f64 / n;
+        let z = 1.96f64;
+        let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+        let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / (1.0 + z * z / n);
+        Self {
+            successes,
+            attempts,
+            rate: p,
+            ci95: [(centre - half).max(0.0), (centre + half).min(1.0)],
+        }
+    }
+}
+
+/// splitmix64 of a seed and an index: independent, reproducible episode seeds.
+fn episode_seed(seed: u64, index: usize) -> u64 {
+    let mut z = seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Runs the benchmark and writes `results.json` into `options.out`; returns the results
+/// document.
+pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
+    if options.episodes == 0 {
+        return Err(TaskError::Usage(
+            "--episodes 0: run at least one episode".into(),
+        ));
+    }
+    if options.jobs == 0 {
+        return Err(TaskError::Usage("--jobs 0: use at least one job".into()));
+    }
+    if options.categories.is_empty() {
+        return Err(TaskError::Usage(
+            "--objects: name at least one category".into(),
+        ));
+    }
+    let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
+    let instances = library();
+    // The episode list: per category, instances of the split in turn.
+    let mut list = Vec::new();
+    for &category in &options.categories {
+        let pool: Vec<String> = instances
+            .iter()
+            .filter(|o| o.category == category && o.split == options.split)
+            .map(|o| o.name.clone())
+            .collect();
+        for k in 0..options.episodes {
+            let index = list.len();
+            list.push((
+                index,
+                episode_seed(options.seed, index),
+                category,
+                pool[k % pool.len()].clone(),
+            ));
+        }
+    }
+    fs::create_dir_all(&options.out)
+        .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", options.out.display())))?;
+
+    let bar = ProgressBar::new(list.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} episodes  {elapsed} elapsed, eta {eta}  {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs)
+        .build()
+        .map_err(|e| TaskError::Usage(format!("--jobs {}: {e}", options.jobs)))?;
+    let results: Vec<EpisodeResult> = pool.install(|| {
+        list.par_iter()
+            .map(|(index, seed, category, instance)| {
+                let start = Instant::now();
+                // A panic inside one episode is recorded as a crash; the run goes on.
+                let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    pick_and_place(&doc, instance, *seed, PLACE_TARGET_XY, &options.pose_source)
+                }));
+                let outcome: Result<PickPlaceOutcome, String> = match outcome {
+                    Ok(Ok(o)) => Ok(o),
+                    Ok(Err(e)) => Err(format!("error: {e}")),
+                    Err(panic) => Err(format!(
+                        "crash: {}",
+                        panic
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+                            .unwrap_or_else(|| "panic".into())
+                    )),
+                };
+                bar.inc(1);
+                let wall_secs = start.elapsed().as_secs_f64();
+                match outcome {
+                    Ok(o) => EpisodeResult {
+                        index: *index,
+                        seed: *seed,
+                        category: *category,
+                        instance: instance.clone(),
+                        pick_success: o.pick_success,
+                        place_success: o.place_success,
+                        pose_error: o.pose_error,
+                        failure: o.failure,
+                        wall_secs,
+                        sim_secs: o.sim_secs,
+                    },
+                    Err(failure) => EpisodeResult {
+                        index: *index,
+                        seed: *seed,
+                        category: *category,
+                        instance: instance.clone(),
+                        pick_success: false,
+                        place_success: false,
+                        pose_error: PoseError::default(),
+                        failure: Some(failure),
+                        wall_secs,
+                        sim_secs: 0.0,
+                    },
+                }
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+
+    let mut summary = serde_json::Map::new();
+    for &category in &options.categories {
+        let of: Vec<&EpisodeResult> = results.iter().filter(|r| r.category == category).collect();
+        let picks = of.iter().filter(|r| r.pick_success).count();
+        let places = of.iter().filter(|r| r.place_success).count();
+        summary.insert(
+            category.name().to_owned(),
+            serde_json::json!({
+                "pick": Rate::new(picks, of.len()),
+                "place": Rate::new(places, picks),
+            }),
+        );
+    }
+    let document = serde_json::json!({
+        "task": "pick-place",
+        "pose_source": options.pose_source,
+        "seed": options.seed,
+        "episodes": results,
+        "summary": summary,
+    });
+    write_atomically(&options.out.join("results.json"), &document)?;
+    Ok(document)
+}
+
+fn write_atomically(path: &Path, document: &serde_json::Value) -> Result<(), TaskError> {
+    let io = |e: std::io::Error| TaskError::Usage(format!("cannot write {}: {e}", path.display()));
+    let text = serde_json::to_string_pretty(document)
+        .map_err(|e| TaskError::Usage(format!("cannot encode results: {e}")))?;
+    let tmp = path.with_extension("json.tmp");
+    fs::write(&tmp, text).map_err(io)?;
+    fs::rename(&tmp, path).map_err(io)
+}
+
+/// The paper's robot table for a results document.
+pub fn results_table(document: &serde_json::Value) -> String {
+    let mut out = format!(
+        "{:<12} {:<10} {:>6} {:>13} {:>7} {:>13}\n",
+        "Task", "Objects", "#Pick", "Success Rate", "#Place", "Success Rate"
+    );
+    if let Some(summary) = document["summary"].as_object() {
+        for (category, s) in summary {
+            let pick = &s["pick"];
+            let place = &s["place"];
+            out.push_str(&format!(
+                "{:<12} {:<10} {:>6} {:>12.1}% {:>7} {:>12.1}%\n",
+                "pick-place",
+                category,
+                pick["attempts"].as_u64().unwrap_or(0),
+                pick["rate"].as_f64().unwrap_or(0.0) * 100.0,
+                place["attempts"].as_u64().unwrap_or(0),
+                place["rate"].as_f64().unwrap_or(0.0) * 100.0,
+            ));
+        }
+    }
+    out
+}
