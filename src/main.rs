@@ -10,8 +10,8 @@ use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{
     BenchOptions, PoseSource, RenderOptions, SimulateOptions, bench_pick_place, default_fetch_urdf,
-    demo_reach, export_meshes, objects_table, parse_joint_values, render_scene, results_table,
-    simulate, urdf_report, write_frame,
+    demo_reach, export_meshes, merge_results, objects_table, parse_joint_values, parse_shard,
+    render_scene, results_table, simulate, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -76,7 +76,19 @@ enum BenchCommand {
         /// Episodes run in parallel.
         #[arg(long, default_value_t = 2)]
         jobs: usize,
+        /// Run only shard K of N (1-based) of the episode list, for array jobs.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
         /// Output folder for results.json.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
+    /// Merge the results.json of shard runs into one table and results.json.
+    Merge {
+        /// Folders holding a shard's results.json.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder for the merged results.json.
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
     },
@@ -220,8 +232,10 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             objects,
             split,
             jobs,
+            shard,
             out,
         }) => {
+            let shard = shard.as_deref().map(parse_shard).transpose()?;
             let pose_source = match pose_source {
                 PoseSourceArg::Oracle => PoseSource::Oracle,
                 PoseSourceArg::NoisyOracle => PoseSource::NoisyOracle {
@@ -255,8 +269,14 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 jobs,
                 split: split.into(),
                 out: out.clone(),
+                shard,
             };
             let document = bench_pick_place(&options)?;
+            print!("{}", results_table(&document));
+            println!("results: {}", out.join("results.json").display());
+        }
+        Command::Bench(BenchCommand::Merge { dirs, out }) => {
+            let document = merge_results(&dirs, &out)?;
             print!("{}", results_table(&document));
             println!("results: {}", out.join("results.json").display());
         }

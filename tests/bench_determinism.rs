@@ -33,10 +33,39 @@ fn results_do_not_depend_on_the_number_of_jobs() -> Result<(), Box<dyn std::erro
                 "clearbench-bench-det-{}-{jobs}",
                 std::process::id()
             )),
+            shard: None,
         })
     };
     let (one, two) = (without_wall_times(run(1)?), without_wall_times(run(2)?));
     assert_eq!(one, two);
     assert_eq!(one["episodes"].as_array().map(Vec::len), Some(2));
+    Ok(())
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::Error>> {
+    use clearbench_tasks::merge_results;
+    let base = std::env::temp_dir().join(format!("clearbench-shards-{}", std::process::id()));
+    let options = |shard: Option<(usize, usize)>, out: std::path::PathBuf| BenchOptions {
+        urdf: default_fetch_urdf(),
+        episodes: 3,
+        seed: 5,
+        categories: vec![Category::WaterCup],
+        pose_source: PoseSource::Oracle,
+        jobs: 2,
+        split: Split::Test,
+        out,
+        shard,
+    };
+    let whole = without_wall_times(bench_pick_place(&options(None, base.join("whole")))?);
+    let mut dirs = Vec::new();
+    for k in 1..=2 {
+        let dir = base.join(format!("shard{k}"));
+        bench_pick_place(&options(Some((k, 2)), dir.clone()))?;
+        dirs.push(dir);
+    }
+    let merged = without_wall_times(merge_results(&dirs, &base.join("merged"))?);
+    assert_eq!(whole, merged);
+    std::fs::remove_dir_all(&base).ok();
     Ok(())
 }

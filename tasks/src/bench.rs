@@ -31,13 +31,34 @@ pub struct BenchOptions {
     pub split: Split,
     /// Output folder for `results.json`.
     pub out: PathBuf,
+    /// `(k, n)`: run only the episodes whose index is `k - 1` modulo `n` (1-based shard `k` of
+    /// `n`); `None` runs them all.
+    pub shard: Option<(usize, usize)>,
+}
+
+/// Parses `K/N` with `1 ≤ K ≤ N`.
+pub fn parse_shard(text: &str) -> Result<(usize, usize), TaskError> {
+    let bad = || {
+        TaskError::Usage(format!(
+            "--shard {text}: expected K/N with 1 ≤ K ≤ N, e.g. 2/4"
+        ))
+    };
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || n == 0 || k > n {
+        return Err(bad());
+    }
+    Ok((k, n))
 }
 
 /// Where objects are put down, on the table, m.
 pub const PLACE_TARGET_XY: [f64; 2] = [0.75, -0.15];
 
 /// One episode of the list.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeResult {
     /// Position in the list.
     pub index: usize,
@@ -134,6 +155,10 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
             ));
         }
     }
+    if let Some((k, n)) = options.shard {
+        parse_shard(&format!("{k}/{n}"))?;
+        list.retain(|(index, ..)| index % n == k - 1);
+    }
     fs::create_dir_all(&options.out)
         .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", options.out.display())))?;
 
@@ -201,8 +226,30 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
     });
     bar.finish_and_clear();
 
+    let mut document = results_document(
+        &options.pose_source,
+        options.seed,
+        results,
+        &options.categories,
+    );
+    if let Some((k, n)) = options.shard {
+        document["shard"] = serde_json::json!(format!("{k}/{n}"));
+    }
+    write_atomically(&options.out.join("results.json"), &document)?;
+    Ok(document)
+}
+
+/// The results document of a set of episodes: the episodes sorted by index and the
+/// per-category summary.
+fn results_document(
+    pose_source: &PoseSource,
+    seed: u64,
+    mut results: Vec<EpisodeResult>,
+    categories: &[Category],
+) -> serde_json::Value {
+    results.sort_by_key(|r| r.index);
     let mut summary = serde_json::Map::new();
-    for &category in &options.categories {
+    for &category in categories {
         let of: Vec<&EpisodeResult> = results.iter().filter(|r| r.category == category).collect();
         let picks = of.iter().filter(|r| r.pick_success).count();
         let places = of.iter().filter(|r| r.place_success).count();
@@ -214,14 +261,66 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
             }),
         );
     }
-    let document = serde_json::json!({
+    serde_json::json!({
         "task": "pick-place",
-        "pose_source": options.pose_source,
-        "seed": options.seed,
+        "pose_source": pose_source,
+        "seed": seed,
         "episodes": results,
         "summary": summary,
-    });
-    write_atomically(&options.out.join("results.json"), &document)?;
+    })
+}
+
+/// Merges the `results.json` of shard runs (folders) into one document, written into `out`:
+/// the same as an unsharded run of the same list, apart from wall times.
+pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, TaskError> {
+    if dirs.is_empty() {
+        return Err(TaskError::Usage(
+            "bench merge: name the shard folders to merge".into(),
+        ));
+    }
+    let mut episodes: Vec<EpisodeResult> = Vec::new();
+    let mut header: Option<(serde_json::Value, serde_json::Value)> = None;
+    for dir in dirs {
+        let path = dir.join("results.json");
+        let text = fs::read_to_string(&path)
+            .map_err(|e| TaskError::Usage(format!("cannot read {}: {e}", path.display())))?;
+        let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+            TaskError::Usage(format!("{}: not a results file: {e}", path.display()))
+        })?;
+        let this = (doc["pose_source"].clone(), doc["seed"].clone());
+        match &header {
+            None => header = Some(this),
+            Some(h) if *h != this => {
+                return Err(TaskError::Usage(format!(
+                    "{}: another run (pose source or seed differ)",
+                    path.display()
+                )));
+            }
+            Some(_) => {}
+        }
+        let shard: Vec<EpisodeResult> =
+            serde_json::from_value(doc["episodes"].clone()).map_err(|e| {
+                TaskError::Usage(format!("{}: episodes unreadable: {e}", path.display()))
+            })?;
+        episodes.extend(shard);
+    }
+    episodes.sort_by_key(|e| e.index);
+    episodes.dedup_by_key(|e| e.index);
+    let (pose_source, seed) = header.unwrap_or_default();
+    let pose_source: PoseSource = serde_json::from_value(pose_source)
+        .map_err(|e| TaskError::Usage(format!("pose source unreadable: {e}")))?;
+    let mut categories: Vec<Category> = episodes.iter().map(|e| e.category).collect();
+    categories.sort();
+    categories.dedup();
+    let document = results_document(
+        &pose_source,
+        seed.as_u64().unwrap_or(0),
+        episodes,
+        &categories,
+    );
+    fs::create_dir_all(out)
+        .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", out.display())))?;
+    write_atomically(&out.join("results.json"), &document)?;
     Ok(document)
 }
 

@@ -15,7 +15,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use crate::{ArmController, TaskError};
 
 /// Where the robot's object pose estimate comes from.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum PoseSource {
     /// The ground-truth pose and scale.
@@ -32,7 +32,7 @@ pub enum PoseSource {
 }
 
 /// How far the estimate was from the truth.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PoseError {
     /// Translation error, m.
     pub translation_m: f64,

@@ -22,7 +22,8 @@ mod simulate;
 mod urdf_info;
 
 pub use bench::{
-    BenchOptions, EpisodeResult, PLACE_TARGET_XY, Rate, bench_pick_place, results_table,
+    BenchOptions, EpisodeResult, PLACE_TARGET_XY, Rate, bench_pick_place, merge_results,
+    parse_shard, results_table,
 };
 pub use control::{ArmController, CONTROL_RATE_HZ};
 pub use demo::{ReachResult, demo_reach};
