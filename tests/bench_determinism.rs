@@ -69,3 +69,34 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
     std::fs::remove_dir_all(&base).ok();
     Ok(())
 }
+
+#[test]
+fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn std::error::Error>> {
+    let out = std::env::temp_dir().join(format!("clearbench-resume-{}", std::process::id()));
+    let options = BenchOptions {
+        urdf: default_fetch_urdf(),
+        episodes: 2,
+        seed: 9,
+        categories: vec![Category::WaterCup],
+        pose_source: PoseSource::Oracle,
+        jobs: 2,
+        split: Split::Test,
+        out: out.clone(),
+        shard: None,
+    };
+    let first = bench_pick_place(&options)?;
+    // Mark episode 0 as if an earlier, interrupted run had finished it, and drop the table.
+    let path = out.join("episodes/00000.json");
+    let mut episode: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    episode["sim_secs"] = serde_json::json!(12345.0);
+    std::fs::write(&path, serde_json::to_string(&episode)?)?;
+    std::fs::remove_file(out.join("results.json"))?;
+    let second = bench_pick_place(&options)?;
+    assert_eq!(
+        second["episodes"][0]["sim_secs"], 12345.0,
+        "episode 0 was run again"
+    );
+    assert_eq!(second["episodes"][1], first["episodes"][1]);
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}

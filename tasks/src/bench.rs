@@ -162,6 +162,33 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
     fs::create_dir_all(&options.out)
         .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", options.out.display())))?;
 
+    // Resume: episodes already finished in this folder (same index, seed and instance) are
+    // read back instead of run again.
+    let episodes_dir = options.out.join("episodes");
+    // Finished episodes count only for the same run: another pose source or split starts over.
+    let run = serde_json::json!({
+        "pose_source": options.pose_source,
+        "split": options.split,
+    });
+    let run_path = options.out.join("run.json");
+    let same_run = fs::read_to_string(&run_path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|previous| previous == run);
+    if !same_run && episodes_dir.exists() {
+        fs::remove_dir_all(&episodes_dir).map_err(|e| {
+            TaskError::Usage(format!("cannot clear {}: {e}", episodes_dir.display()))
+        })?;
+    }
+    fs::create_dir_all(&episodes_dir)
+        .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", episodes_dir.display())))?;
+    write_atomically(&run_path, &run)?;
+    let episode_path = |index: usize| episodes_dir.join(format!("{index:05}.json"));
+    let finished = |index: usize, seed: u64, instance: &str| -> Option<EpisodeResult> {
+        let text = fs::read_to_string(episode_path(index)).ok()?;
+        let r: EpisodeResult = serde_json::from_str(&text).ok()?;
+        (r.index == index && r.seed == seed && r.instance == instance).then_some(r)
+    };
     let bar = ProgressBar::new(list.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -173,57 +200,67 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
         .num_threads(options.jobs)
         .build()
         .map_err(|e| TaskError::Usage(format!("--jobs {}: {e}", options.jobs)))?;
-    let results: Vec<EpisodeResult> = pool.install(|| {
-        list.par_iter()
-            .map(|(index, seed, category, instance)| {
-                let start = Instant::now();
-                // A panic inside one episode is recorded as a crash; the run goes on.
-                let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    pick_and_place(&doc, instance, *seed, PLACE_TARGET_XY, &options.pose_source)
-                }));
-                let outcome: Result<PickPlaceOutcome, String> = match outcome {
-                    Ok(Ok(o)) => Ok(o),
-                    Ok(Err(e)) => Err(format!("error: {e}")),
-                    Err(panic) => Err(format!(
-                        "crash: {}",
-                        panic
-                            .downcast_ref::<String>()
-                            .cloned()
-                            .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
-                            .unwrap_or_else(|| "panic".into())
-                    )),
-                };
-                bar.inc(1);
-                let wall_secs = start.elapsed().as_secs_f64();
-                match outcome {
-                    Ok(o) => EpisodeResult {
-                        index: *index,
-                        seed: *seed,
-                        category: *category,
-                        instance: instance.clone(),
-                        pick_success: o.pick_success,
-                        place_success: o.place_success,
-                        pose_error: o.pose_error,
-                        failure: o.failure,
-                        wall_secs,
-                        sim_secs: o.sim_secs,
-                    },
-                    Err(failure) => EpisodeResult {
-                        index: *index,
-                        seed: *seed,
-                        category: *category,
-                        instance: instance.clone(),
-                        pick_success: false,
-                        place_success: false,
-                        pose_error: PoseError::default(),
-                        failure: Some(failure),
-                        wall_secs,
-                        sim_secs: 0.0,
-                    },
-                }
-            })
-            .collect()
-    });
+    let results: Vec<EpisodeResult> =
+        pool.install(|| -> Result<Vec<EpisodeResult>, TaskError> {
+            list.par_iter()
+                .map(|(index, seed, category, instance)| {
+                    if let Some(done) = finished(*index, *seed, instance) {
+                        bar.inc(1);
+                        return Ok(done);
+                    }
+                    let start = Instant::now();
+                    // A panic inside one episode is recorded as a crash; the run goes on.
+                    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        pick_and_place(&doc, instance, *seed, PLACE_TARGET_XY, &options.pose_source)
+                    }));
+                    let outcome: Result<PickPlaceOutcome, String> = match outcome {
+                        Ok(Ok(o)) => Ok(o),
+                        Ok(Err(e)) => Err(format!("error: {e}")),
+                        Err(panic) => Err(format!(
+                            "crash: {}",
+                            panic
+                                .downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+                                .unwrap_or_else(|| "panic".into())
+                        )),
+                    };
+                    bar.inc(1);
+                    let wall_secs = start.elapsed().as_secs_f64();
+                    let result = match outcome {
+                        Ok(o) => EpisodeResult {
+                            index: *index,
+                            seed: *seed,
+                            category: *category,
+                            instance: instance.clone(),
+                            pick_success: o.pick_success,
+                            place_success: o.place_success,
+                            pose_error: o.pose_error,
+                            failure: o.failure,
+                            wall_secs,
+                            sim_secs: o.sim_secs,
+                        },
+                        Err(failure) => EpisodeResult {
+                            index: *index,
+                            seed: *seed,
+                            category: *category,
+                            instance: instance.clone(),
+                            pick_success: false,
+                            place_success: false,
+                            pose_error: PoseError::default(),
+                            failure: Some(failure),
+                            wall_secs,
+                            sim_secs: 0.0,
+                        },
+                    };
+                    let path = episode_path(*index);
+                    serde_json::to_value(&result)
+                        .map_err(|e| TaskError::Usage(format!("cannot encode an episode: {e}")))
+                        .and_then(|v| write_atomically(&path, &v))?;
+                    Ok(result)
+                })
+                .collect::<Result<Vec<_>, TaskError>>()
+        })?;
     bar.finish_and_clear();
 
     let mut document = results_document(
