@@ -76,6 +76,9 @@ enum BenchCommand {
         /// Episodes run in parallel.
         #[arg(long, default_value_t = 2)]
         jobs: usize,
+        /// Simulated-time budget of one episode, s; past it the episode fails as "timeout".
+        #[arg(long, default_value_t = 60.0)]
+        budget_secs: f64,
         /// Run only shard K of N (1-based) of the episode list, for array jobs.
         #[arg(long, value_name = "K/N")]
         shard: Option<String>,
@@ -232,6 +235,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             objects,
             split,
             jobs,
+            budget_secs,
             shard,
             out,
         }) => {
@@ -269,6 +273,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 jobs,
                 split: split.into(),
                 out: out.clone(),
+                budget_secs,
                 shard,
             };
             let document = bench_pick_place(&options)?;

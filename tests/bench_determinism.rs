@@ -33,6 +33,7 @@ fn results_do_not_depend_on_the_number_of_jobs() -> Result<(), Box<dyn std::erro
                 "clearbench-bench-det-{}-{jobs}",
                 std::process::id()
             )),
+            budget_secs: 60.0,
             shard: None,
         })
     };
@@ -55,6 +56,7 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
         jobs: 2,
         split: Split::Test,
         out,
+        budget_secs: 60.0,
         shard,
     };
     let whole = without_wall_times(bench_pick_place(&options(None, base.join("whole")))?);
@@ -82,6 +84,7 @@ fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn st
         jobs: 2,
         split: Split::Test,
         out: out.clone(),
+        budget_secs: 60.0,
         shard: None,
     };
     let first = bench_pick_place(&options)?;

@@ -8,7 +8,14 @@ use clearbench_tasks::{PoseSource, default_fetch_urdf, pick_and_place};
 fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
     let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
     for (instance, seed) in [("water_cup_10", 1), ("wine_cup_11", 4)] {
-        let outcome = pick_and_place(&doc, instance, seed, [0.75, -0.15], &PoseSource::Oracle)?;
+        let outcome = pick_and_place(
+            &doc,
+            instance,
+            seed,
+            [0.75, -0.15],
+            &PoseSource::Oracle,
+            60.0,
+        )?;
         println!("{instance} seed {seed}: {outcome:?}");
         assert!(
             outcome.pick_success && outcome.place_success,
@@ -16,5 +23,23 @@ fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
         );
         assert!(outcome.place_error_m < 0.03 && outcome.tilt_deg < 10.0);
     }
+    Ok(())
+}
+
+#[test]
+fn an_episode_past_its_budget_times_out() -> Result<(), Box<dyn std::error::Error>> {
+    let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
+    let result = pick_and_place(
+        &doc,
+        "water_cup_10",
+        1,
+        [0.75, -0.15],
+        &PoseSource::Oracle,
+        2.0,
+    );
+    assert!(
+        matches!(result, Err(clearbench_tasks::TaskError::Timeout { .. })),
+        "{result:?}"
+    );
     Ok(())
 }

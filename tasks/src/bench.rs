@@ -31,6 +31,8 @@ pub struct BenchOptions {
     pub split: Split,
     /// Output folder for `results.json`.
     pub out: PathBuf,
+    /// Simulated-time budget of one episode, s (an episode takes about 13 s).
+    pub budget_secs: f64,
     /// `(k, n)`: run only the episodes whose index is `k - 1` modulo `n` (1-based shard `k` of
     /// `n`); `None` runs them all.
     pub shard: Option<(usize, usize)>,
@@ -211,10 +213,18 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
                     let start = Instant::now();
                     // A panic inside one episode is recorded as a crash; the run goes on.
                     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        pick_and_place(&doc, instance, *seed, PLACE_TARGET_XY, &options.pose_source)
+                        pick_and_place(
+                            &doc,
+                            instance,
+                            *seed,
+                            PLACE_TARGET_XY,
+                            &options.pose_source,
+                            options.budget_secs,
+                        )
                     }));
                     let outcome: Result<PickPlaceOutcome, String> = match outcome {
                         Ok(Ok(o)) => Ok(o),
+                        Ok(Err(TaskError::Timeout { .. })) => Err("timeout".to_owned()),
                         Ok(Err(e)) => Err(format!("error: {e}")),
                         Err(panic) => Err(format!(
                             "crash: {}",

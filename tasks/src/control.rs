@@ -32,6 +32,8 @@ pub struct ArmController {
     velocity_limit: VelocityLimit,
     q_command: DVector<f64>,
     data: KinematicsData,
+    /// Simulated time after which [`ArmController::follow`] stops with a timeout, s.
+    budget_secs: f64,
 }
 
 impl ArmController {
@@ -52,7 +54,14 @@ impl ArmController {
             q_command: q_start,
             data,
             model,
+            budget_secs: f64::INFINITY,
         })
+    }
+
+    /// Ends every later [`ArmController::follow`] with [`TaskError::Timeout`] once the world's
+    /// simulated time passes `budget_secs`: an episode never hangs.
+    pub fn set_budget(&mut self, budget_secs: f64) {
+        self.budget_secs = budget_secs;
     }
 
     /// The gripper pose of the commanded configuration.
@@ -116,6 +125,11 @@ impl ArmController {
         let dt = 1.0 / CONTROL_RATE_HZ;
         let ticks = ((motion.duration_secs() + settle_secs) / dt).ceil() as usize;
         for k in 0..ticks {
+            if world.time_secs() > self.budget_secs {
+                return Err(TaskError::Timeout {
+                    budget_secs: self.budget_secs,
+                });
+            }
             let target = motion.pose_at(k as f64 * dt);
             let q = self.tick(&target)?.clone();
             world.set_joint_command(&q)?;

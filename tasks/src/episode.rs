@@ -109,13 +109,16 @@ fn tilt_deg(pose: &Isometry3<f64>) -> f64 {
         .to_degrees()
 }
 
-/// Runs one oracle pick-and-place of `instance` placed by `seed`, to `place_xy` on the table.
+/// Runs one pick-and-place of `instance` placed by `seed`, to `place_xy` on the table, with
+/// poses from `pose_source`; fails with [`TaskError::Timeout`] past `budget_secs` of
+/// simulated time.
 pub fn pick_and_place(
     doc: &UrdfDocument,
     instance: &str,
     seed: u64,
     place_xy: [f64; 2],
     pose_source: &PoseSource,
+    budget_secs: f64,
 ) -> Result<PickPlaceOutcome, TaskError> {
     let model: RobotModel = doc.model()?;
     let ready = model.configuration_from_named(READY)?;
@@ -130,6 +133,7 @@ pub fn pick_and_place(
     let mut world = SimWorld::new(spec, seed)?;
     let table_z = world.spec().table.as_ref().map_or(0.0, |t| t.top_z());
     let mut controller = ArmController::new(model.clone(), ready.clone())?;
+    controller.set_budget(budget_secs);
     let limits = MoveLimits::default();
     // Let the object settle.
     let start = controller.commanded_gripper_pose();

@@ -12,6 +12,12 @@ pub enum TaskError {
     /// From the simulator.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// An episode used up its simulated-time budget.
+    #[error("timeout: the episode used up its budget of {budget_secs} s of simulated time")]
+    Timeout {
+        /// The budget, s.
+        budget_secs: f64,
+    },
     /// A command-line value that does not parse.
     #[error("{0}")]
     Usage(String),
