@@ -37,7 +37,7 @@ fn reaches_random_targets_within_limits() -> Result<(), Box<dyn std::error::Erro
     while targets.len() < 200 {
         let mut q = ready.clone();
         for &dof in controlled.dofs() {
-            let joint = model.movable_joints().nth(dof).ok_or("dof")?;
+            let joint = model.movable_joint(dof);
             let spread = if joint.kind == clearbench_robot::JointKind::Prismatic {
                 0.2
             } else {
@@ -74,12 +74,12 @@ fn reaches_random_targets_within_limits() -> Result<(), Box<dyn std::error::Erro
             let limits: [&dyn Limit; 2] = [&configuration, &velocity];
             let v = solver.solve(&model, &data, &q, &controlled, &tasks, &limits, DT_SECS)?;
             for (k, &dof) in controlled.dofs().iter().enumerate() {
-                let joint = model.movable_joints().nth(dof).ok_or("dof")?;
+                let joint = model.movable_joint(dof);
                 worst_violation = worst_violation.max(v[k].abs() - joint.velocity);
             }
             integrate(&mut q, &controlled, &v, DT_SECS);
             for &dof in controlled.dofs() {
-                let joint = model.movable_joints().nth(dof).ok_or("dof")?;
+                let joint = model.movable_joint(dof);
                 worst_violation = worst_violation
                     .max(joint.lower - q[dof])
                     .max(q[dof] - joint.upper);

@@ -32,7 +32,7 @@ pub fn gravity_torques(
         let axis = world_from_joint.rotation * joint.axis.into_inner();
         let origin = world_from_joint.translation.vector;
         let mut generalized_force = 0.0;
-        for link in model.subtree_links(joint.child) {
+        for &link in model.subtree_links(joint.child) {
             let m = model.links[link].mass;
             let dc_dq = match joint.kind {
                 JointKind::Prismatic => axis,

@@ -114,6 +114,8 @@ pub struct RobotModel {
     topological_order: Vec<usize>,
     /// Joint index of each configuration coordinate.
     movable: Vec<usize>,
+    /// Per link: itself and every link below it.
+    subtrees: Vec<Vec<usize>>,
     link_index: HashMap<String, usize>,
     joint_index: HashMap<String, usize>,
 }
@@ -313,6 +315,14 @@ impl RobotModel {
             ));
         }
 
+        // Subtrees, leaves first: a link's subtree is itself plus its children's subtrees.
+        let mut subtrees: Vec<Vec<usize>> = (0..links.len()).map(|l| vec![l]).collect();
+        for &j in topological_order.iter().rev() {
+            let (parent, child) = (joints[j].parent, joints[j].child);
+            let below = subtrees[child].clone();
+            subtrees[parent].extend(below);
+        }
+
         Ok(Self {
             name: robot.name.clone(),
             links,
@@ -320,6 +330,7 @@ impl RobotModel {
             root,
             topological_order,
             movable,
+            subtrees,
             link_index,
             joint_index,
         })
@@ -366,21 +377,17 @@ impl RobotModel {
             })
     }
 
-    /// Indices of `link` and every link below it.
-    pub fn subtree_links(&self, link: usize) -> Vec<usize> {
-        let mut out = vec![link];
-        let mut i = 0;
-        while i < out.len() {
-            let parent = out[i];
-            out.extend(
-                self.joints
-                    .iter()
-                    .filter(|j| j.parent == parent)
-                    .map(|j| j.child),
-            );
-            i += 1;
-        }
-        out
+    /// Indices of `link` and every link below it (computed once with the model).
+    pub fn subtree_links(&self, link: usize) -> &[usize] {
+        &self.subtrees[link]
+    }
+
+    /// The movable joint of configuration coordinate `dof`.
+    ///
+    /// # Panics
+    /// If `dof >= n_dof()`.
+    pub fn movable_joint(&self, dof: usize) -> &Joint {
+        &self.joints[self.movable[dof]]
     }
 
     /// The all-zero configuration.

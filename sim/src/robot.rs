@@ -349,11 +349,7 @@ impl SimRobot {
                 value: max_effort,
             });
         }
-        let urdf_limit = self
-            .model
-            .movable_joints()
-            .nth(dof)
-            .map_or(0.0, |j| j.effort);
+        let urdf_limit = self.model.movable_joint(dof).effort;
         self.dofs[dof].max_effort = max_effort.min(urdf_limit);
         Ok(())
     }

@@ -54,7 +54,7 @@ impl Limit for ConfigurationLimit {
         let n = controlled.len();
         let mut rows: Vec<(usize, f64, f64)> = Vec::new();
         for (k, &dof) in controlled.dofs().iter().enumerate() {
-            let joint = model.movable_joints().nth(dof)?;
+            let joint = model.movable_joint(dof);
             if joint.upper.is_finite() {
                 rows.push((k, 1.0, self.gain * (joint.upper - q[dof])));
             }
