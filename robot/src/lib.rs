@@ -31,4 +31,4 @@ pub use jacobian::{frame_jacobian, skew, so3_left_jacobian_inverse};
 pub use kinematics::{KinematicsData, forward_kinematics};
 pub use model::{Joint, JointKind, Link, RobotModel};
 pub use package::PackagePath;
-pub use urdf::{UrdfDocument, UrdfWarning};
+pub use urdf::{UrdfDocument, UrdfWarning, inertia_box_size};

@@ -152,8 +152,9 @@ fn one_line(message: &str) -> String {
     message.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-/// A box with the link's mass and principal moments, or a 2 cm cube for a massless link.
-fn inertia_box(inertial: &urdf_rs::Inertial) -> Geometry {
+/// Sides `[x, y, z]` of the uniform box with the link's mass and principal moments, m, or a
+/// 2 cm cube for a massless or degenerate link: the stand-in for geometry that is missing.
+pub fn inertia_box_size(inertial: &urdf_rs::Inertial) -> [f64; 3] {
     let m = inertial.mass.value;
     let i = &inertial.inertia;
     // For a box of sides a, b, c: Ixx = m (b² + c²) / 12, and so on.
@@ -167,12 +168,17 @@ fn inertia_box(inertial: &urdf_rs::Inertial) -> Geometry {
     } else {
         [0.0; 3]
     };
-    let size = if size.iter().all(|s| s.is_finite() && *s > 1e-3) {
+    if size.iter().all(|s| s.is_finite() && *s > 1e-3) {
         size
     } else {
         [0.02; 3]
-    };
-    Geometry::Box { size: Vec3(size) }
+    }
+}
+
+fn inertia_box(inertial: &urdf_rs::Inertial) -> Geometry {
+    Geometry::Box {
+        size: Vec3(inertia_box_size(inertial)),
+    }
 }
 
 /// Rewrites a mesh reference to the absolute path of its file; returns the reference and the

@@ -66,24 +66,6 @@ pub struct SimRobot {
     pub warnings: Vec<String>,
 }
 
-/// Half extents of the box with the link's mass and principal moments (2 cm cube for a
-/// massless or degenerate link), m.
-fn inertia_box_half_extents(inertial: &urdf_rs::Inertial) -> [Real; 3] {
-    let m = inertial.mass.value;
-    let i = &inertial.inertia;
-    let side = |ia: f64, ib: f64, ic: f64| (6.0 * (ib + ic - ia) / m).max(0.0).sqrt();
-    let sides = [
-        side(i.ixx, i.iyy, i.izz),
-        side(i.iyy, i.izz, i.ixx),
-        side(i.izz, i.ixx, i.iyy),
-    ];
-    if m > 0.0 && sides.iter().all(|s| s.is_finite() && *s > 1e-3) {
-        sides.map(|s| (s / 2.0) as Real)
-    } else {
-        [0.01; 3]
-    }
-}
-
 /// Replaces inertia tensors that no rigid body can have (not positive definite, or breaking
 /// the triangle inequality `I1 + I2 >= I3`) by an isotropic tensor of the same trace: Rapier's
 /// multibody solver diverges on them. The Fetch's finger links are such a case
@@ -147,7 +129,8 @@ impl SimRobot {
             let source = &robot.links[link.urdf_link_index];
             let missing = source.collision.len().saturating_sub(link.colliders.len());
             if missing > 0 {
-                let half = inertia_box_half_extents(&source.inertial);
+                let half =
+                    clearbench_robot::inertia_box_size(&source.inertial).map(|s| (s / 2.0) as Real);
                 let o = &source.inertial.origin;
                 let centre = nalgebra::Isometry3::from_parts(
                     nalgebra::Translation3::new(o.xyz.0[0], o.xyz.0[1], o.xyz.0[2]),
