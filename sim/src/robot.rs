@@ -409,9 +409,4 @@ impl SimRobot {
             .and_then(|h| bodies.get(h))
             .map_or(0, |b| b.colliders().len()))
     }
-
-    /// Rigid bodies of the robot's links.
-    pub fn bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
-        self.link_bodies.iter().flatten().copied()
-    }
 }

@@ -444,11 +444,26 @@ impl SimWorld {
         self.robot.as_ref()
     }
 
-    fn robot_or_err(&self) -> Result<&SimRobot, SimError> {
-        self.robot.as_ref().ok_or_else(|| SimError::UnknownBody {
+    fn no_robot(&self) -> SimError {
+        SimError::UnknownBody {
             name: "robot".into(),
             valid: self.bodies.keys().cloned().collect(),
-        })
+        }
+    }
+
+    fn robot_or_err(&self) -> Result<&SimRobot, SimError> {
+        self.robot.as_ref().ok_or_else(|| self.no_robot())
+    }
+
+    /// The robot with the physics state it lives in, both mutable.
+    fn robot_and_physics(&mut self) -> Result<(&mut SimRobot, &mut PhysicsWorld), SimError> {
+        if self.robot.is_none() {
+            return Err(self.no_robot());
+        }
+        match &mut self.robot {
+            Some(robot) => Ok((robot, &mut self.physics)),
+            None => unreachable!("checked just above"),
+        }
     }
 
     /// Measured joint positions of the robot, configuration order, rad or m.
@@ -467,32 +482,20 @@ impl SimWorld {
 
     /// Teleports the robot to `q`, at rest, and commands it to hold there.
     pub fn set_joint_positions(&mut self, q: &DVector<f64>) -> Result<(), SimError> {
-        self.robot_or_err()?;
-        let physics = &mut self.physics;
-        match &mut self.robot {
-            Some(robot) => {
-                robot.set_joint_positions(q, &mut physics.bodies, &mut physics.multibody_joints)
-            }
-            None => Ok(()),
-        }
+        let (robot, physics) = self.robot_and_physics()?;
+        robot.set_joint_positions(q, &mut physics.bodies, &mut physics.multibody_joints)
     }
 
     /// Commands the robot's joint motors to `q` (clamped to the limits).
     pub fn set_joint_command(&mut self, q: &DVector<f64>) -> Result<(), SimError> {
-        self.robot_or_err()?;
-        match &mut self.robot {
-            Some(robot) => robot.set_command(q),
-            None => Ok(()),
-        }
+        self.robot_and_physics()?.0.set_command(q)
     }
 
     /// Limits a robot joint's effort (see [`SimRobot::set_effort_limit`]).
     pub fn set_effort_limit(&mut self, joint: &str, max_effort: f64) -> Result<(), SimError> {
-        self.robot_or_err()?;
-        match &mut self.robot {
-            Some(robot) => robot.set_effort_limit(joint, max_effort),
-            None => Ok(()),
-        }
+        self.robot_and_physics()?
+            .0
+            .set_effort_limit(joint, max_effort)
     }
 
     /// Colliders of a robot link.
@@ -503,15 +506,8 @@ impl SimWorld {
 
     /// Pose of a robot link (any URDF link, frames included) in the world.
     pub fn link_pose(&mut self, link: &str) -> Result<Isometry3<f64>, SimError> {
-        self.robot_or_err()?;
-        let physics = &self.physics;
-        match &mut self.robot {
-            Some(robot) => robot.world_from_link(link, &physics.bodies, &physics.multibody_joints),
-            None => Err(SimError::UnknownBody {
-                name: link.to_owned(),
-                valid: Vec::new(),
-            }),
-        }
+        let (robot, physics) = self.robot_and_physics()?;
+        robot.world_from_link(link, &physics.bodies, &physics.multibody_joints)
     }
 
     /// The full dynamic state (pose and velocity of every body, in insertion order) as bytes,

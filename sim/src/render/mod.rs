@@ -17,7 +17,7 @@ pub use camera::{
 };
 pub use scene::{Light, ObjectInfo, RenderScene, Surface, Texture};
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use rapier3d::math::Vector as Vec3;
 use rayon::prelude::*;
 
@@ -458,13 +458,6 @@ pub fn render(
         objects,
         rays_cast,
     })
-}
-
-/// Where a point in the world lands in the image, if in front of the camera.
-pub fn project_world_point(frame: &Frame, p: &Point3<f64>) -> Option<[f64; 2]> {
-    frame
-        .camera
-        .project(&(frame.world_from_camera.inverse() * p))
 }
 
 /// Casts one closest-hit ray per pixel (no shading), returning how many hit: the raw ray-cast
