@@ -237,31 +237,29 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
                     };
                     bar.inc(1);
                     let wall_secs = start.elapsed().as_secs_f64();
-                    let result = match outcome {
-                        Ok(o) => EpisodeResult {
-                            index: *index,
-                            seed: *seed,
-                            category: *category,
-                            instance: instance.clone(),
-                            pick_success: o.pick_success,
-                            place_success: o.place_success,
-                            pose_error: o.pose_error,
-                            failure: o.failure,
-                            wall_secs,
-                            sim_secs: o.sim_secs,
-                        },
-                        Err(failure) => EpisodeResult {
-                            index: *index,
-                            seed: *seed,
-                            category: *category,
-                            instance: instance.clone(),
-                            pick_success: false,
-                            place_success: false,
-                            pose_error: PoseError::default(),
-                            failure: Some(failure),
-                            wall_secs,
-                            sim_secs: 0.0,
-                        },
+                    // A failed run counts as an episode that neither picked nor placed.
+                    let (pick_success, place_success, pose_error, failure, sim_secs) = match outcome
+                    {
+                        Ok(o) => (
+                            o.pick_success,
+                            o.place_success,
+                            o.pose_error,
+                            o.failure,
+                            o.sim_secs,
+                        ),
+                        Err(failure) => (false, false, PoseError::default(), Some(failure), 0.0),
+                    };
+                    let result = EpisodeResult {
+                        index: *index,
+                        seed: *seed,
+                        category: *category,
+                        instance: instance.clone(),
+                        pick_success,
+                        place_success,
+                        pose_error,
+                        failure,
+                        wall_secs,
+                        sim_secs,
                     };
                     let path = episode_path(*index);
                     serde_json::to_value(&result)
