@@ -171,10 +171,11 @@ impl IkSolver {
         {
             for r in 0..block.h.len() {
                 let row = block.g.row(r);
-                let nonzero: Vec<usize> = (0..n).filter(|&c| row[c] != 0.0).collect();
-                match nonzero.as_slice() {
-                    [k] if row[*k] > 0.0 => upper[*k] = upper[*k].min(block.h[r] / row[*k]),
-                    [k] => lower[*k] = lower[*k].min(block.h[r] / -row[*k]),
+                // The joint of a single-joint row, without allocating per row and tick.
+                let mut nonzero = (0..n).filter(|&c| row[c] != 0.0);
+                match (nonzero.next(), nonzero.next()) {
+                    (Some(k), None) if row[k] > 0.0 => upper[k] = upper[k].min(block.h[r] / row[k]),
+                    (Some(k), None) => lower[k] = lower[k].min(block.h[r] / -row[k]),
                     _ => general.push((row.iter().copied().collect(), block.h[r])),
                 }
             }
