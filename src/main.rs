@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{
-    BenchOptions, PoseSource, RenderOptions, SimulateOptions, bench_pick_place, default_fetch_urdf,
+    BenchOptions, BenchTask, PoseSource, RenderOptions, SimulateOptions, bench, default_fetch_urdf,
     demo_reach, export_meshes, merge_results, objects_table, parse_joint_values, parse_shard,
     render_scene, results_table, simulate, urdf_report, write_frame,
 };
@@ -45,46 +45,64 @@ enum PoseSourceArg {
     Baseline,
 }
 
+/// The arguments of a benchmark run.
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Episodes per object category.
+    #[arg(long, default_value_t = 20)]
+    episodes: usize,
+    /// Seed of the episode list.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Where object poses come from.
+    #[arg(long, value_enum, default_value = "oracle")]
+    pose_source: PoseSourceArg,
+    /// noisy-oracle: translation noise σ, m.
+    #[arg(long, default_value_t = 0.01)]
+    noise_translation: f64,
+    /// noisy-oracle: rotation noise σ, degrees.
+    #[arg(long, default_value_t = 5.0)]
+    noise_rotation: f64,
+    /// noisy-oracle: relative scale noise σ.
+    #[arg(long, default_value_t = 0.05)]
+    noise_scale: f64,
+    /// Object categories (the cups), comma separated.
+    #[arg(long, default_value = "water_cup,wine_cup")]
+    objects: String,
+    /// Instances from this split.
+    #[arg(long, value_enum, default_value = "test")]
+    split: SplitArg,
+    /// Episodes run in parallel.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Simulated-time budget of one episode, s; past it the episode fails as "timeout".
+    #[arg(long, default_value_t = 60.0)]
+    budget_secs: f64,
+    /// Run only shard K of N (1-based) of the episode list, for array jobs.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Output folder for results.json.
+    #[arg(long, default_value = "out/bench")]
+    out: PathBuf,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
     /// The paper's pick-and-place experiment: pick a cup, place it upright on a target.
-    PickPlace {
-        /// Episodes per object category.
-        #[arg(long, default_value_t = 20)]
-        episodes: usize,
-        /// Seed of the episode list.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Where object poses come from.
-        #[arg(long, value_enum, default_value = "oracle")]
-        pose_source: PoseSourceArg,
-        /// noisy-oracle: translation noise σ, m.
-        #[arg(long, default_value_t = 0.01)]
-        noise_translation: f64,
-        /// noisy-oracle: rotation noise σ, degrees.
-        #[arg(long, default_value_t = 5.0)]
-        noise_rotation: f64,
-        /// noisy-oracle: relative scale noise σ.
-        #[arg(long, default_value_t = 0.05)]
-        noise_scale: f64,
-        /// Object categories, comma separated.
-        #[arg(long, default_value = "water_cup,wine_cup")]
-        objects: String,
-        /// Instances from this split.
-        #[arg(long, value_enum, default_value = "test")]
-        split: SplitArg,
-        /// Episodes run in parallel.
-        #[arg(long, default_value_t = 2)]
-        jobs: usize,
-        /// Simulated-time budget of one episode, s; past it the episode fails as "timeout".
-        #[arg(long, default_value_t = 60.0)]
-        budget_secs: f64,
-        /// Run only shard K of N (1-based) of the episode list, for array jobs.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<String>,
-        /// Output folder for results.json.
-        #[arg(long, default_value = "out/bench")]
+    PickPlace(BenchArgs),
+    /// The paper's pouring experiment: pick a cup of water, pour it into a bowl.
+    Pour(BenchArgs),
+    /// Chart pick and place (or pour) success against pose error from noisy-oracle runs.
+    Chart {
+        /// results.json files, or the run folders holding them.
+        #[arg(required = true)]
+        results: Vec<PathBuf>,
+        /// The PNG to write.
+        #[arg(long, default_value = "out/bench/success_vs_pose_error.png")]
         out: PathBuf,
+        /// A TrueType font for the labels (default: DejaVu Sans or Arial where installed).
+        #[arg(long)]
+        font: Option<PathBuf>,
     },
     /// Merge the results.json of shard runs into one table and results.json.
     Merge {
@@ -170,6 +188,27 @@ enum Command {
         #[arg(long, default_value = "out/render")]
         out: PathBuf,
     },
+    /// Render a seeded RGB-D dataset for training and testing the perception models.
+    Dataset {
+        /// Output folder (an interrupted run resumes in it).
+        #[arg(long, default_value = "out/dataset")]
+        out: PathBuf,
+        /// Number of images.
+        #[arg(long, default_value_t = 1000)]
+        images: usize,
+        /// Object instances from this split.
+        #[arg(long, value_enum, default_value = "train")]
+        split: SplitArg,
+        /// Seed of the dataset.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Images rendered in parallel.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Depth sensor profile: l515 or ideal.
+        #[arg(long, default_value = "l515")]
+        profile: String,
+    },
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
         /// Also write every instance's mesh as OBJ into this directory.
@@ -225,20 +264,28 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 print!("{}", report.text);
             }
         }
-        Command::Bench(BenchCommand::PickPlace {
-            episodes,
-            seed,
-            pose_source,
-            noise_translation,
-            noise_rotation,
-            noise_scale,
-            objects,
-            split,
-            jobs,
-            budget_secs,
-            shard,
-            out,
-        }) => {
+        Command::Bench(command @ (BenchCommand::PickPlace(_) | BenchCommand::Pour(_))) => {
+            let (task, args) = match command {
+                BenchCommand::PickPlace(args) => (BenchTask::PickPlace, args),
+                BenchCommand::Pour(args) => (BenchTask::Pour, args),
+                BenchCommand::Merge { .. } | BenchCommand::Chart { .. } => {
+                    unreachable!("matched above")
+                }
+            };
+            let BenchArgs {
+                episodes,
+                seed,
+                pose_source,
+                noise_translation,
+                noise_rotation,
+                noise_scale,
+                objects,
+                split,
+                jobs,
+                budget_secs,
+                shard,
+                out,
+            } = args;
             let shard = shard.as_deref().map(parse_shard).transpose()?;
             let pose_source = match pose_source {
                 PoseSourceArg::Oracle => PoseSource::Oracle,
@@ -265,6 +312,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let options = BenchOptions {
+                task,
                 urdf: default_fetch_urdf(),
                 episodes,
                 seed,
@@ -276,9 +324,38 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 budget_secs,
                 shard,
             };
-            let document = bench_pick_place(&options)?;
+            let document = bench(&options)?;
             print!("{}", results_table(&document));
             println!("results: {}", out.join("results.json").display());
+        }
+        Command::Bench(BenchCommand::Chart { results, out, font }) => {
+            let data = clearbench_tasks::chart_data(&results)?;
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|e| {
+                    clearbench_tasks::TaskError::Usage(format!(
+                        "cannot write {}: {e}",
+                        dir.display()
+                    ))
+                })?;
+            }
+            clearbench_tasks::draw_chart(&data, font.as_deref(), &out)?;
+            for (what, bins) in [
+                ("translation error, cm", &data.by_translation_cm),
+                ("rotation error, deg", &data.by_rotation_deg),
+            ] {
+                println!("{what:<22} {:>6} {:>8} {:>8}", "n", "pick", &data.stage);
+                for b in bins {
+                    println!(
+                        "{:>10.1} – {:<9.1} {:>6} {:>7.1}% {:>7.1}%",
+                        b.range[0],
+                        b.range[1],
+                        b.pick.attempts,
+                        b.pick.rate * 100.0,
+                        b.stage.rate * 100.0
+                    );
+                }
+            }
+            println!("chart: {}", out.display());
         }
         Command::Bench(BenchCommand::Merge { dirs, out }) => {
             let document = merge_results(&dirs, &out)?;
@@ -301,6 +378,34 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                     );
                 }
             }
+        }
+        Command::Dataset {
+            out,
+            images,
+            split,
+            seed,
+            jobs,
+            profile,
+        } => {
+            let profile =
+                DepthProfile::from_name(&profile).map_err(clearbench_tasks::TaskError::from)?;
+            let report = clearbench_tasks::generate_dataset(&clearbench_tasks::DatasetOptions {
+                out: out.clone(),
+                images,
+                split: split.into(),
+                seed,
+                jobs,
+                profile,
+                camera: CameraSpec::default(),
+            })?;
+            println!(
+                "{} images ({} rendered now), {} objects, {} visible: {}",
+                report.images,
+                report.rendered,
+                report.objects,
+                report.visible_objects,
+                out.display()
+            );
         }
         Command::Render {
             seed,

@@ -1,7 +1,7 @@
 //! The same seed gives the same `results.json` (apart from wall times) with any `--jobs`.
 
 use clearbench_sim::objects::{Category, Split};
-use clearbench_tasks::{BenchOptions, PoseSource, bench_pick_place, default_fetch_urdf};
+use clearbench_tasks::{BenchOptions, BenchTask, PoseSource, bench, default_fetch_urdf};
 
 fn without_wall_times(mut document: serde_json::Value) -> serde_json::Value {
     if let Some(episodes) = document["episodes"].as_array_mut() {
@@ -17,7 +17,8 @@ fn without_wall_times(mut document: serde_json::Value) -> serde_json::Value {
 #[test]
 fn results_do_not_depend_on_the_number_of_jobs() -> Result<(), Box<dyn std::error::Error>> {
     let run = |jobs: usize| {
-        bench_pick_place(&BenchOptions {
+        bench(&BenchOptions {
+            task: BenchTask::PickPlace,
             urdf: default_fetch_urdf(),
             episodes: 2,
             seed: 11,
@@ -48,6 +49,7 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
     use clearbench_tasks::merge_results;
     let base = std::env::temp_dir().join(format!("clearbench-shards-{}", std::process::id()));
     let options = |shard: Option<(usize, usize)>, out: std::path::PathBuf| BenchOptions {
+        task: BenchTask::PickPlace,
         urdf: default_fetch_urdf(),
         episodes: 3,
         seed: 5,
@@ -59,11 +61,11 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
         budget_secs: 60.0,
         shard,
     };
-    let whole = without_wall_times(bench_pick_place(&options(None, base.join("whole")))?);
+    let whole = without_wall_times(bench(&options(None, base.join("whole")))?);
     let mut dirs = Vec::new();
     for k in 1..=2 {
         let dir = base.join(format!("shard{k}"));
-        bench_pick_place(&options(Some((k, 2)), dir.clone()))?;
+        bench(&options(Some((k, 2)), dir.clone()))?;
         dirs.push(dir);
     }
     let merged = without_wall_times(merge_results(&dirs, &base.join("merged"))?);
@@ -76,6 +78,7 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
 fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::env::temp_dir().join(format!("clearbench-resume-{}", std::process::id()));
     let options = BenchOptions {
+        task: BenchTask::PickPlace,
         urdf: default_fetch_urdf(),
         episodes: 2,
         seed: 9,
@@ -87,14 +90,14 @@ fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn st
         budget_secs: 60.0,
         shard: None,
     };
-    let first = bench_pick_place(&options)?;
+    let first = bench(&options)?;
     // Mark episode 0 as if an earlier, interrupted run had finished it, and drop the table.
     let path = out.join("episodes/00000.json");
     let mut episode: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
     episode["sim_secs"] = serde_json::json!(12345.0);
     std::fs::write(&path, serde_json::to_string(&episode)?)?;
     std::fs::remove_file(out.join("results.json"))?;
-    let second = bench_pick_place(&options)?;
+    let second = bench(&options)?;
     assert_eq!(
         second["episodes"][0]["sim_secs"], 12345.0,
         "episode 0 was run again"

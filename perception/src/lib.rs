@@ -1,5 +1,15 @@
 //! TransNet perception for clearbench: segmentation, depth completion and surface normals,
 //! the generalized point cloud, the Pointformer and the pose and scale decoders.
 //!
-//! Not implemented yet: this crate is the place for the perception issues (TransNet stages 1
-//! and 2). Like `clearbench-robot`, it never depends on the simulator.
+//! So far: the on-disk RGB-D [`dataset`] format the models train on and the object
+//! [`patch`]es of the paper's first stage (RGB, raw depth, ray direction, ground truth). The
+//! models come with the TransNet issues. Like `clearbench-robot`, this crate never depends on
+//! the simulator: it would run on a real Fetch.
+
+pub mod dataset;
+mod error;
+pub mod patch;
+
+pub use dataset::{CATEGORY_NAMES, DatasetInfo, ObjectAnnotation, Pose, RgbdImage};
+pub use error::PerceptionError;
+pub use patch::{PATCH_MARGIN, PATCH_SIZE, Patch, PatchBox, ray_direction};

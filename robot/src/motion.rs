@@ -49,7 +49,7 @@ impl MoveLimits {
 }
 
 /// Time to cover `distance` from rest to rest with a trapezoidal (or triangular) profile.
-fn trapezoid_duration(distance: f64, v_max: f64, a_max: f64) -> f64 {
+pub(crate) fn trapezoid_duration(distance: f64, v_max: f64, a_max: f64) -> f64 {
     if distance <= 0.0 {
         return 0.0;
     }
@@ -63,7 +63,7 @@ fn trapezoid_duration(distance: f64, v_max: f64, a_max: f64) -> f64 {
 
 /// Fraction `s(t)` in `[0, 1]` of a rest-to-rest trapezoidal move of `duration` whose peak
 /// acceleration phase lasts `ramp` s.
-fn trapezoid_fraction(t: f64, duration: f64, ramp: f64) -> f64 {
+pub(crate) fn trapezoid_fraction(t: f64, duration: f64, ramp: f64) -> f64 {
     if duration <= 0.0 || t >= duration {
         return 1.0;
     }
@@ -85,6 +85,14 @@ fn trapezoid_fraction(t: f64, duration: f64, ramp: f64) -> f64 {
         let left = duration - t;
         1.0 - 0.5 * a * left * left
     }
+}
+
+/// A time-parameterised tool trajectory that starts and ends at rest.
+pub trait Motion {
+    /// Total duration, s.
+    fn duration_secs(&self) -> f64;
+    /// The pose at `t_secs` after the start (clamped to the ends).
+    fn pose_at(&self, t_secs: f64) -> Isometry3<f64>;
 }
 
 /// A straight-line Cartesian move of a tool pose: position along the segment and orientation
@@ -148,13 +156,20 @@ impl CartesianMove {
         Self::new(start, end, limits)
     }
 
+    /// The end pose.
+    pub fn end(&self) -> &Isometry3<f64> {
+        &self.end
+    }
+}
+
+impl Motion for CartesianMove {
     /// Total duration, s.
-    pub fn duration_secs(&self) -> f64 {
+    fn duration_secs(&self) -> f64 {
         self.duration_secs
     }
 
     /// The pose at `t_secs` after the start (clamped to the ends).
-    pub fn pose_at(&self, t_secs: f64) -> Isometry3<f64> {
+    fn pose_at(&self, t_secs: f64) -> Isometry3<f64> {
         let s = trapezoid_fraction(t_secs, self.duration_secs, self.ramp_secs);
         let translation = self
             .start
@@ -167,11 +182,6 @@ impl CartesianMove {
             .try_slerp(&self.end.rotation, s, 1e-12)
             .unwrap_or(self.end.rotation);
         Isometry3::from_parts(Translation3::from(translation), rotation)
-    }
-
-    /// The end pose.
-    pub fn end(&self) -> &Isometry3<f64> {
-        &self.end
     }
 }
 

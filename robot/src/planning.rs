@@ -54,6 +54,10 @@ pub struct GraspParams {
     /// wrist, 4.5 cm in radius, stays clear of the table). Short objects are grasped above
     /// their centre, along their axis, to keep it.
     pub min_grasp_height_m: f64,
+    /// Where along the object's height the fingers close, from its bottom (default 0.5, the
+    /// paper's centre grasp). Objects whose mass sits high, like wine glasses, are better
+    /// held above their centre of mass: held below it, they tip about the fingers.
+    pub height_fraction: f64,
 }
 
 impl Default for GraspParams {
@@ -66,6 +70,7 @@ impl Default for GraspParams {
             candidates: 16,
             support_z_m: None,
             min_grasp_height_m: 0.055,
+            height_fraction: 0.5,
         }
     }
 }
@@ -120,7 +125,7 @@ pub fn plan_side_grasp(
         });
     }
     let axis = target.axis();
-    let mut centre = target.centre();
+    let mut centre = target.centre() + axis * ((params.height_fraction - 0.5) * target.size_m[2]);
     if let Some(support) = params.support_z_m {
         // Raise the grasp point along the axis until it clears the surface (upright objects).
         let lack = support + params.min_grasp_height_m - centre.z;
@@ -235,23 +240,99 @@ pub fn plan_place(
     }
 }
 
-/// A pour: the cup upright above the bowl, then tilted.
+/// A pour: the cup upright above the bowl, then tilted about its lip, which stays over the
+/// bowl and sinks towards the rim as the cup turns (the cup's body rises out of the way).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PourPlan {
-    /// Gripper pose with the cup upright, its lip over the bowl's centre.
+    /// Gripper pose with the cup upright, its lip over the bowl.
     pub above: Isometry3<f64>,
-    /// Gripper pose with the cup tilted by the pour angle.
+    /// Gripper pose with the cup tilted by the full pour angle.
     pub tilted: Isometry3<f64>,
     /// Horizontal unit axis of the tilt, world frame.
     pub tilt_axis: Vector3<f64>,
+    /// The full pour angle, rad.
+    pub tilt_rad: f64,
+    /// The lip's position with the cup upright, world frame.
+    lip: Point3<f64>,
+    /// How far the lip sinks as the cup turns from upright to horizontal, m.
+    lip_drop_m: f64,
+    /// The lip in the cup's frame.
+    lip_in_object: Vector3<f64>,
+    /// The cup's orientation, upright.
+    upright: UnitQuaternion<f64>,
+    object_from_gripper: Isometry3<f64>,
 }
 
-/// Pours from the cup held as in `grasp` into `bowl`: the cup upright with its bottom
-/// `clearance_m` above the bowl's rim and its lip over the bowl's centre, then tilted by
-/// `tilt_rad` about a horizontal axis so that its mouth turns towards the bowl's centre.
+impl PourPlan {
+    /// The gripper pose with the cup tilted by `tilt_rad` (0 is upright).
+    pub fn gripper_at(&self, tilt_rad: f64) -> Isometry3<f64> {
+        let axis = Unit::new_normalize(self.tilt_axis);
+        let rotation = UnitQuaternion::from_axis_angle(&axis, tilt_rad) * self.upright;
+        let lip = self.lip - Vector3::z() * self.lip_drop_m * (1.0 - tilt_rad.cos().max(0.0));
+        let world_from_object = Isometry3::from_parts(
+            Translation3::from(lip.coords - rotation * self.lip_in_object),
+            rotation,
+        );
+        world_from_object * self.object_from_gripper
+    }
+
+    /// The tilt from `from_rad` to `to_rad` on a trapezoidal angle profile within the angular
+    /// limits of `limits`.
+    pub fn tilt(&self, from_rad: f64, to_rad: f64, limits: &crate::motion::MoveLimits) -> PourTilt {
+        let (speed, accel) = (
+            limits.max_angular_speed_rad_s.max(1e-6),
+            limits.max_angular_accel_rad_s2.max(1e-6),
+        );
+        PourTilt {
+            plan: self.clone(),
+            from_rad,
+            to_rad,
+            duration_secs: crate::motion::trapezoid_duration(
+                (to_rad - from_rad).abs(),
+                speed,
+                accel,
+            ),
+            ramp_secs: speed / accel,
+        }
+    }
+}
+
+/// The tilting part of a [`PourPlan`] as a [`Motion`](crate::motion::Motion).
+#[derive(Clone, Debug)]
+pub struct PourTilt {
+    plan: PourPlan,
+    from_rad: f64,
+    to_rad: f64,
+    duration_secs: f64,
+    ramp_secs: f64,
+}
+
+impl crate::motion::Motion for PourTilt {
+    fn duration_secs(&self) -> f64 {
+        self.duration_secs
+    }
+
+    fn pose_at(&self, t_secs: f64) -> Isometry3<f64> {
+        let s = crate::motion::trapezoid_fraction(t_secs, self.duration_secs, self.ramp_secs);
+        self.plan
+            .gripper_at(self.from_rad + (self.to_rad - self.from_rad) * s)
+    }
+}
+
+/// Share of the bowl's radius by which the lip stops short of the bowl's centre: the water
+/// leaves the lip moving outwards.
+const POUR_LEAD: f64 = 0.2;
+
+/// Pours from the cup held as in `grasp` into `bowl`. The cup comes upright with its lip (the
+/// rim point facing the bowl) over the bowl, a little short of its centre, and its bottom
+/// `clearance_m` above the bowl's rim; it then turns by `tilt_rad` about the lip, which sinks
+/// as the cup turns until it is `clearance_m` above the rim once the cup is horizontal. The
+/// tilt axis is horizontal and orthogonal to the line from `cup_from` (where the cup comes
+/// from) to the bowl, so that the mouth turns towards the bowl.
 pub fn plan_pour(
     grasp: &GraspPlan,
     cup_size_m: [f64; 3],
+    cup_from: &Point3<f64>,
     bowl: &ObjectEstimate,
     clearance_m: f64,
     tilt_rad: f64,
@@ -259,29 +340,33 @@ pub fn plan_pour(
     let object_from_gripper = grasp.gripper_from_object.inverse();
     let bowl_centre = bowl.centre();
     let bowl_top = bowl_centre.z + bowl.size_m[2] / 2.0;
-    // Pour towards the bowl centre from the side the cup is held on (the gripper's side).
-    let towards = -Vector3::new(grasp.approach.x, grasp.approach.y, 0.0)
+    let towards = Vector3::new(bowl_centre.x - cup_from.x, bowl_centre.y - cup_from.y, 0.0)
         .try_normalize(1e-9)
         .unwrap_or_else(Vector3::x);
-    let cup_radius = 0.5 * cup_size_m[0];
-    let cup_centre = Point3::new(
-        bowl_centre.x - towards.x * cup_radius,
-        bowl_centre.y - towards.y * cup_radius,
-        bowl_top + clearance_m + cup_size_m[2] / 2.0,
+    let tilt_axis = Vector3::z().cross(&towards);
+    let (radius, height) = (0.5 * cup_size_m[0].max(cup_size_m[1]), cup_size_m[2]);
+    let upright = upright_at(grasp, &Point3::origin()).rotation;
+    let lip_in_object = upright.inverse() * (towards * radius) + Vector3::z() * (height / 2.0);
+    let lead = POUR_LEAD * bowl.radius();
+    let lip = Point3::new(
+        bowl_centre.x - towards.x * lead,
+        bowl_centre.y - towards.y * lead,
+        bowl_top + clearance_m + height,
     );
-    let upright = upright_at(grasp, &cup_centre);
-    // Tilting the top towards the bowl: rotate about the horizontal axis z × towards.
-    let tilt_axis = Vector3::z().cross(&towards).normalize();
-    let tilt = UnitQuaternion::from_axis_angle(&Unit::new_normalize(tilt_axis), tilt_rad);
-    let tilted = Isometry3::from_parts(
-        Translation3::from(cup_centre.coords),
-        tilt * upright.rotation,
-    );
-    PourPlan {
-        above: upright * object_from_gripper,
-        tilted: tilted * object_from_gripper,
+    let mut plan = PourPlan {
+        above: Isometry3::identity(),
+        tilted: Isometry3::identity(),
         tilt_axis,
-    }
+        tilt_rad,
+        lip,
+        lip_drop_m: height,
+        lip_in_object,
+        upright,
+        object_from_gripper,
+    };
+    plan.above = plan.gripper_at(0.0);
+    plan.tilted = plan.gripper_at(tilt_rad);
+    plan
 }
 
 #[cfg(test)]
@@ -388,7 +473,7 @@ mod tests {
     }
 
     #[test]
-    fn pour_keeps_the_cup_upright_then_tilts_it() -> Result<(), RobotError> {
+    fn pour_keeps_the_cup_upright_then_tilts_it_about_its_lip() -> Result<(), RobotError> {
         let target = cup("water_cup_09", 0.7, 0.2, 0.07);
         let grasp = plan_side_grasp(
             &target,
@@ -402,14 +487,34 @@ mod tests {
             world_from_object: Isometry3::translation(0.75, -0.1, 0.75),
             size_m: [0.15, 0.15, 0.06],
         };
-        let pour = plan_pour(&grasp, target.size_m, &bowl, 0.03, 110f64.to_radians());
+        let tilt = 135f64.to_radians();
+        let from = target.centre();
+        let pour = plan_pour(&grasp, target.size_m, &from, &bowl, 0.03, tilt);
         let upright = pour.above * grasp.gripper_from_object;
         assert!((upright.rotation * Vector3::z() - Vector3::z()).norm() < 1e-12);
-        assert!(upright.translation.z - 0.06 >= 0.78 + 0.03 - 1e-12);
+        // The cup's bottom clears the bowl's rim (0.78) by 3 cm.
+        assert!((upright.translation.z - 0.06 - (0.78 + 0.03)).abs() < 1e-12);
         let tilted = pour.tilted * grasp.gripper_from_object;
         let angle = (tilted.rotation * Vector3::z()).angle(&Vector3::z());
-        assert!((angle - 110f64.to_radians()).abs() < 1e-9);
+        assert!((angle - tilt).abs() < 1e-9);
         assert!(pour.tilt_axis.z.abs() < 1e-12);
+        // The mouth turns towards the bowl, away from where the cup came from.
+        let mouth = tilted.rotation * Vector3::z();
+        assert!(mouth.y < 0.0, "{mouth:?}");
+        // The lip (the rim point facing the bowl) keeps its place over the bowl, short of the
+        // centre by a fifth of the bowl's radius, and sinks to 3 cm above the rim.
+        let towards = Vector3::new(0.05, -0.3, 0.0).normalize();
+        let lip_in_object = upright.rotation.inverse() * (towards * 0.035) + Vector3::z() * 0.06;
+        let expected_xy = Vector3::new(0.75, -0.1, 0.0) - towards * (0.2 * 0.075);
+        for k in 0..=9 {
+            let theta = tilt * k as f64 / 9.0;
+            let object = pour.gripper_at(theta) * grasp.gripper_from_object;
+            let lip = object * Point3::from(lip_in_object);
+            assert!((lip.x - expected_xy.x).abs() < 1e-9, "{theta}: {lip:?}");
+            assert!((lip.y - expected_xy.y).abs() < 1e-9, "{theta}: {lip:?}");
+            let expected_z = 0.78 + 0.03 + 0.12 * theta.cos().max(0.0);
+            assert!((lip.z - expected_z).abs() < 1e-9, "{theta}: {lip:?}");
+        }
         Ok(())
     }
 }

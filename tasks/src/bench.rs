@@ -1,5 +1,5 @@
-//! `clearbench bench pick-place`: seeded pick-and-place episodes in parallel, the paper's
-//! success-rate table and `results.json`.
+//! `clearbench bench pick-place|pour`: seeded episodes in parallel, the paper's success-rate
+//! table and `results.json`.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -10,11 +10,41 @@ use clearbench_sim::objects::{Category, Split, library};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::{PickPlaceOutcome, PoseError, PoseSource, TaskError, pick_and_place};
+use crate::{PoseError, PoseSource, TaskError, pick_and_place, pour};
+
+/// The benchmark's two tasks, as in the paper's robot table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BenchTask {
+    /// Pick a cup and place it upright on a target.
+    PickPlace,
+    /// Pick a cup filled with water and pour it into a bowl.
+    Pour,
+}
+
+impl BenchTask {
+    /// The task's name in tables and `results.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BenchTask::PickPlace => "pick-place",
+            BenchTask::Pour => "pour",
+        }
+    }
+
+    /// The name of the second stage: `place` or `pour`.
+    fn stage(self) -> &'static str {
+        match self {
+            BenchTask::PickPlace => "place",
+            BenchTask::Pour => "pour",
+        }
+    }
+}
 
 /// Options of a benchmark run.
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
+    /// Pick-and-place or pouring.
+    pub task: BenchTask,
     /// The robot's URDF.
     pub urdf: PathBuf,
     /// Episodes per object category (the paper runs 20).
@@ -70,10 +100,20 @@ pub struct EpisodeResult {
     pub category: Category,
     /// Object instance.
     pub instance: String,
+    /// Pouring: the bowl poured into.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bowl: Option<String>,
     /// Pick succeeded.
     pub pick_success: bool,
-    /// Place succeeded.
-    pub place_success: bool,
+    /// Pick-and-place: the place succeeded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place_success: Option<bool>,
+    /// Pouring: the pour succeeded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pour_success: Option<bool>,
+    /// Pouring: share of the water that ended in the bowl.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pour_fraction: Option<f64>,
     /// Pose estimate error.
     pub pose_error: PoseError,
     /// Failure reason, if any.
@@ -98,7 +138,7 @@ pub struct Rate {
 }
 
 impl Rate {
-    fn new(successes: usize, attempts: usize) -> Self {
+    pub(crate) fn new(successes: usize, attempts: usize) -> Self {
         let n = attempts.max(1) as f64;
         let p = successes as f64 / n;
         let z = 1.96f64;
@@ -121,9 +161,26 @@ fn episode_seed(seed: u64, index: usize) -> u64 {
     z ^ (z >> 31)
 }
 
+impl EpisodeResult {
+    /// Whether the second stage (place or pour) succeeded.
+    pub(crate) fn stage_success(&self) -> bool {
+        self.place_success.or(self.pour_success).unwrap_or(false)
+    }
+}
+
+/// What one episode gives, whichever the task.
+struct Outcome {
+    pick_success: bool,
+    stage_success: bool,
+    pour_fraction: Option<f64>,
+    pose_error: PoseError,
+    failure: Option<String>,
+    sim_secs: f64,
+}
+
 /// Runs the benchmark and writes `results.json` into `options.out`; returns the results
 /// document.
-pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
+pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
     if options.episodes == 0 {
         return Err(TaskError::Usage(
             "--episodes 0: run at least one episode".into(),
@@ -139,21 +196,35 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
     }
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
     let instances = library();
-    // The episode list: per category, instances of the split in turn.
-    let mut list = Vec::new();
-    for &category in &options.categories {
-        let pool: Vec<String> = instances
+    let pool_of = |category: Category| -> Vec<String> {
+        instances
             .iter()
             .filter(|o| o.category == category && o.split == options.split)
             .map(|o| o.name.clone())
-            .collect();
+            .collect()
+    };
+    let bowls = pool_of(Category::Bowl);
+    if options.task == BenchTask::Pour && options.categories.contains(&Category::Bowl) {
+        return Err(TaskError::Usage(
+            "--objects bowl: the pouring task pours from cups (water_cup, wine_cup) into bowls"
+                .into(),
+        ));
+    }
+    // The episode list: per category, instances of the split in turn; pouring meets every
+    // bowl in turn.
+    let mut list = Vec::new();
+    for &category in &options.categories {
+        let pool = pool_of(category);
         for k in 0..options.episodes {
             let index = list.len();
+            let bowl = (options.task == BenchTask::Pour)
+                .then(|| bowls[(k / pool.len()) % bowls.len()].clone());
             list.push((
                 index,
                 episode_seed(options.seed, index),
                 category,
                 pool[k % pool.len()].clone(),
+                bowl,
             ));
         }
     }
@@ -169,6 +240,7 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
     let episodes_dir = options.out.join("episodes");
     // Finished episodes count only for the same run: another pose source or split starts over.
     let run = serde_json::json!({
+        "task": options.task,
         "pose_source": options.pose_source,
         "split": options.split,
     });
@@ -205,7 +277,7 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
     let results: Vec<EpisodeResult> =
         pool.install(|| -> Result<Vec<EpisodeResult>, TaskError> {
             list.par_iter()
-                .map(|(index, seed, category, instance)| {
+                .map(|(index, seed, category, instance, bowl)| {
                     if let Some(done) = finished(*index, *seed, instance) {
                         bar.inc(1);
                         return Ok(done);
@@ -213,16 +285,9 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
                     let start = Instant::now();
                     // A panic inside one episode is recorded as a crash; the run goes on.
                     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        pick_and_place(
-                            &doc,
-                            instance,
-                            *seed,
-                            PLACE_TARGET_XY,
-                            &options.pose_source,
-                            options.budget_secs,
-                        )
+                        run_episode(options, &doc, instance, bowl.as_deref(), *seed)
                     }));
-                    let outcome: Result<PickPlaceOutcome, String> = match outcome {
+                    let outcome: Result<Outcome, String> = match outcome {
                         Ok(Ok(o)) => Ok(o),
                         Ok(Err(TaskError::Timeout { .. })) => Err("timeout".to_owned()),
                         Ok(Err(e)) => Err(format!("error: {e}")),
@@ -238,28 +303,29 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
                     bar.inc(1);
                     let wall_secs = start.elapsed().as_secs_f64();
                     // A failed run counts as an episode that neither picked nor placed.
-                    let (pick_success, place_success, pose_error, failure, sim_secs) = match outcome
-                    {
-                        Ok(o) => (
-                            o.pick_success,
-                            o.place_success,
-                            o.pose_error,
-                            o.failure,
-                            o.sim_secs,
-                        ),
-                        Err(failure) => (false, false, PoseError::default(), Some(failure), 0.0),
-                    };
+                    let o = outcome.unwrap_or_else(|failure| Outcome {
+                        pick_success: false,
+                        stage_success: false,
+                        pour_fraction: bowl.as_ref().map(|_| 0.0),
+                        pose_error: PoseError::default(),
+                        failure: Some(failure),
+                        sim_secs: 0.0,
+                    });
+                    let (stage, pour) = (Some(o.stage_success), bowl.is_some());
                     let result = EpisodeResult {
                         index: *index,
                         seed: *seed,
                         category: *category,
                         instance: instance.clone(),
-                        pick_success,
-                        place_success,
-                        pose_error,
-                        failure,
+                        bowl: bowl.clone(),
+                        pick_success: o.pick_success,
+                        place_success: stage.filter(|_| !pour),
+                        pour_success: stage.filter(|_| pour),
+                        pour_fraction: o.pour_fraction,
+                        pose_error: o.pose_error,
+                        failure: o.failure,
                         wall_secs,
-                        sim_secs,
+                        sim_secs: o.sim_secs,
                     };
                     let path = episode_path(*index);
                     serde_json::to_value(&result)
@@ -272,6 +338,7 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
     bar.finish_and_clear();
 
     let mut document = results_document(
+        options.task,
         &options.pose_source,
         options.seed,
         results,
@@ -287,6 +354,7 @@ pub fn bench_pick_place(options: &BenchOptions) -> Result<serde_json::Value, Tas
 /// The results document of a set of episodes: the episodes sorted by index and the
 /// per-category summary.
 fn results_document(
+    task: BenchTask,
     pose_source: &PoseSource,
     seed: u64,
     mut results: Vec<EpisodeResult>,
@@ -297,17 +365,17 @@ fn results_document(
     for &category in categories {
         let of: Vec<&EpisodeResult> = results.iter().filter(|r| r.category == category).collect();
         let picks = of.iter().filter(|r| r.pick_success).count();
-        let places = of.iter().filter(|r| r.place_success).count();
-        summary.insert(
-            category.name().to_owned(),
-            serde_json::json!({
-                "pick": Rate::new(picks, of.len()),
-                "place": Rate::new(places, picks),
-            }),
+        let stage = of.iter().filter(|r| r.stage_success()).count();
+        let mut rates = serde_json::Map::new();
+        rates.insert("pick".into(), serde_json::json!(Rate::new(picks, of.len())));
+        rates.insert(
+            task.stage().into(),
+            serde_json::json!(Rate::new(stage, picks)),
         );
+        summary.insert(category.name().to_owned(), rates.into());
     }
     serde_json::json!({
-        "task": "pick-place",
+        "task": task,
         "pose_source": pose_source,
         "seed": seed,
         "episodes": results,
@@ -324,7 +392,7 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
         ));
     }
     let mut episodes: Vec<EpisodeResult> = Vec::new();
-    let mut header: Option<(serde_json::Value, serde_json::Value)> = None;
+    let mut header: Option<(serde_json::Value, serde_json::Value, serde_json::Value)> = None;
     for dir in dirs {
         let path = dir.join("results.json");
         let text = fs::read_to_string(&path)
@@ -332,12 +400,16 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
         let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
             TaskError::Usage(format!("{}: not a results file: {e}", path.display()))
         })?;
-        let this = (doc["pose_source"].clone(), doc["seed"].clone());
+        let this = (
+            doc["task"].clone(),
+            doc["pose_source"].clone(),
+            doc["seed"].clone(),
+        );
         match &header {
             None => header = Some(this),
             Some(h) if *h != this => {
                 return Err(TaskError::Usage(format!(
-                    "{}: another run (pose source or seed differ)",
+                    "{}: another run (task, pose source or seed differ)",
                     path.display()
                 )));
             }
@@ -351,13 +423,16 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
     }
     episodes.sort_by_key(|e| e.index);
     episodes.dedup_by_key(|e| e.index);
-    let (pose_source, seed) = header.unwrap_or_default();
+    let (task, pose_source, seed) = header.unwrap_or_default();
+    let task: BenchTask = serde_json::from_value(task)
+        .map_err(|e| TaskError::Usage(format!("task unreadable: {e}")))?;
     let pose_source: PoseSource = serde_json::from_value(pose_source)
         .map_err(|e| TaskError::Usage(format!("pose source unreadable: {e}")))?;
     let mut categories: Vec<Category> = episodes.iter().map(|e| e.category).collect();
     categories.sort();
     categories.dedup();
     let document = results_document(
+        task,
         &pose_source,
         seed.as_u64().unwrap_or(0),
         episodes,
@@ -380,17 +455,25 @@ fn write_atomically(path: &Path, document: &serde_json::Value) -> Result<(), Tas
 
 /// The paper's robot table for a results document.
 pub fn results_table(document: &serde_json::Value) -> String {
+    let task: BenchTask =
+        serde_json::from_value(document["task"].clone()).unwrap_or(BenchTask::PickPlace);
+    let stage = task.stage();
     let mut out = format!(
         "{:<12} {:<10} {:>6} {:>13} {:>7} {:>13}\n",
-        "Task", "Objects", "#Pick", "Success Rate", "#Place", "Success Rate"
+        "Task",
+        "Objects",
+        "#Pick",
+        "Success Rate",
+        format!("#{}{}", stage[..1].to_uppercase(), &stage[1..]),
+        "Success Rate"
     );
     if let Some(summary) = document["summary"].as_object() {
         for (category, s) in summary {
             let pick = &s["pick"];
-            let place = &s["place"];
+            let place = &s[stage];
             out.push_str(&format!(
                 "{:<12} {:<10} {:>6} {:>12.1}% {:>7} {:>12.1}%\n",
-                "pick-place",
+                task.name(),
                 category,
                 pick["attempts"].as_u64().unwrap_or(0),
                 pick["rate"].as_f64().unwrap_or(0.0) * 100.0,
@@ -400,4 +483,39 @@ pub fn results_table(document: &serde_json::Value) -> String {
         }
     }
     out
+}
+
+/// One episode of `options.task`.
+fn run_episode(
+    options: &BenchOptions,
+    doc: &UrdfDocument,
+    instance: &str,
+    bowl: Option<&str>,
+    seed: u64,
+) -> Result<Outcome, TaskError> {
+    let (source, budget) = (&options.pose_source, options.budget_secs);
+    Ok(match bowl {
+        None => {
+            let o = pick_and_place(doc, instance, seed, PLACE_TARGET_XY, source, budget)?;
+            Outcome {
+                pick_success: o.pick_success,
+                stage_success: o.place_success,
+                pour_fraction: None,
+                pose_error: o.pose_error,
+                failure: o.failure,
+                sim_secs: o.sim_secs,
+            }
+        }
+        Some(bowl) => {
+            let o = pour(doc, instance, bowl, seed, source, budget)?;
+            Outcome {
+                pick_success: o.pick_success,
+                stage_success: o.pour_success,
+                pour_fraction: Some(o.pour_fraction),
+                pose_error: o.pose_error,
+                failure: o.failure,
+                sim_secs: o.sim_secs,
+            }
+        }
+    })
 }

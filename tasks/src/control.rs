@@ -5,7 +5,7 @@ use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, IkSolver, Limit, PostureTask, Task, VelocityLimit,
     integrate,
 };
-use clearbench_robot::motion::{CartesianMove, GripperCommand};
+use clearbench_robot::motion::{GripperCommand, Motion};
 use clearbench_robot::{KinematicsData, RobotModel, forward_kinematics};
 use clearbench_sim::{SimWorld, TIMESTEP_SECS};
 use nalgebra::{DVector, Isometry3};
@@ -119,7 +119,7 @@ impl ArmController {
     pub fn follow(
         &mut self,
         world: &mut SimWorld,
-        motion: &CartesianMove,
+        motion: &impl Motion,
         settle_secs: f64,
     ) -> Result<f64, TaskError> {
         let dt = 1.0 / CONTROL_RATE_HZ;

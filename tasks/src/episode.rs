@@ -1,18 +1,32 @@
-//! One pick-and-place episode with ground-truth (oracle) object poses: the first piece of the
-//! benchmark. Work in progress: over 60 seeded episodes of the five test cups it picks 60 and
-//! places 56 (`wine_cup_10` slips in the hand); the benchmark issue tracks the rest.
+//! The benchmark's episodes: pick-and-place, and pouring from a cup filled with water spheres
+//! into a bowl. Both perceive, plan a side grasp from the estimate, pick, and then either put
+//! the object down upright at a target or tilt it over the bowl.
 
 use clearbench_robot::fetch::{GRIPPER_LINK, READY};
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
 };
 use clearbench_robot::motion::{CartesianMove, GripperCommand, MoveLimits, hold};
-use clearbench_robot::planning::{GraspParams, ObjectEstimate, plan_place, plan_side_grasp};
+use clearbench_robot::planning::{
+    GraspParams, GraspPlan, ObjectEstimate, plan_place, plan_pour, plan_side_grasp,
+};
 use clearbench_robot::{RobotModel, UrdfDocument};
+use clearbench_sim::objects::{Category, ObjectModel, find_object};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
 use crate::{ArmController, TaskError};
+
+/// Where the fingers close along a category's height, from the bottom: wine glasses on the
+/// bowl, above their centre of mass; the others at the centre.
+fn grasp_height_fraction(category: Category) -> f64 {
+    match category {
+        Category::WineCup => WINE_GRASP_FRACTION,
+        Category::Bowl | Category::WaterCup => 0.5,
+    }
+}
+
+const WINE_GRASP_FRACTION: f64 = 0.65;
 
 /// Where the robot's object pose estimate comes from.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -109,6 +123,207 @@ fn tilt_deg(pose: &Isometry3<f64>) -> f64 {
         .to_degrees()
 }
 
+/// How long a lifted object is held before the pick is judged, s.
+const HOLD_CHECK_SECS: f64 = 1.0;
+
+/// Water spheres in a pouring episode's cup.
+pub const POUR_SPHERES: usize = 40;
+
+/// Radius of the water spheres, m.
+pub const POUR_SPHERE_RADIUS_M: f64 = 0.0045;
+
+/// Share of the water that must end in the bowl for a pour to succeed.
+pub const POUR_SUCCESS_FRACTION: f64 = 0.7;
+
+/// Tilt of the cup when pouring, rad (135°: well past horizontal, so that it empties).
+const POUR_TILT_RAD: f64 = 135.0 * std::f64::consts::PI / 180.0;
+
+/// Height of the pouring cup's lip and bottom above the bowl's rim, m.
+const POUR_CLEARANCE_M: f64 = 0.03;
+
+/// The robot, world and controller of one episode.
+struct Scene {
+    model: RobotModel,
+    ready: DVector<f64>,
+    world: SimWorld,
+    controller: ArmController,
+    table_z: f64,
+    start: Isometry3<f64>,
+}
+
+/// Why a pick failed.
+struct PickFailure {
+    failure: String,
+    tilt_deg: f64,
+}
+
+impl Scene {
+    /// The Fetch at its ready pose in front of the table with `objects`, placed from `seed`.
+    fn new(
+        doc: &UrdfDocument,
+        objects: Vec<ObjectPlacement>,
+        seed: u64,
+        budget_secs: f64,
+    ) -> Result<Self, TaskError> {
+        let model: RobotModel = doc.model()?;
+        let ready = model.configuration_from_named(READY)?;
+        let spec = WorldSpec {
+            robot: Some((doc.clone(), ready.clone())),
+            objects,
+            ..Default::default()
+        };
+        let world = SimWorld::new(spec, seed)?;
+        let table_z = world.spec().table.as_ref().map_or(0.0, |t| t.top_z());
+        let mut controller = ArmController::new(model.clone(), ready.clone())?;
+        controller.set_budget(budget_secs);
+        let start = controller.commanded_gripper_pose();
+        Ok(Self {
+            model,
+            ready,
+            world,
+            controller,
+            table_z,
+            start,
+        })
+    }
+
+    /// Keeps the arm still for `secs` while the world settles.
+    fn settle(&mut self, secs: f64) -> Result<(), TaskError> {
+        self.controller
+            .follow(&mut self.world, &hold(self.start, secs)?, 0.0)?;
+        Ok(())
+    }
+
+    /// The pose source's estimate of `instance`, and how far it is from the truth.
+    fn estimate(
+        &mut self,
+        instance: &str,
+        pose_source: &PoseSource,
+        seed: u64,
+    ) -> Result<(ObjectEstimate, PoseError), TaskError> {
+        let size = self.world.objects()[instance].size();
+        let truth = self.world.body_pose(instance)?;
+        let (world_from_object, size_m) = pose_source.estimate(&truth, size, seed);
+        let pose_error = PoseError {
+            translation_m: (world_from_object.translation.vector - truth.translation.vector).norm(),
+            rotation_deg: (world_from_object.rotation * Vector3::z())
+                .angle(&(truth.rotation * Vector3::z()))
+                .to_degrees(),
+            scale_rel: size_m
+                .iter()
+                .zip(size)
+                .map(|(e, t)| (e / t - 1.0).abs())
+                .fold(0.0, f64::max),
+        };
+        let estimate = ObjectEstimate {
+            name: instance.to_owned(),
+            world_from_object,
+            size_m,
+        };
+        Ok((estimate, pose_error))
+    }
+
+    /// A side grasp of `target` that the arm reaches (checked by running the IK kinematically
+    /// from the ready pose), avoiding `obstacles`.
+    fn plan_grasp(
+        &self,
+        target: &ObjectEstimate,
+        category: Category,
+        obstacles: &[ObjectEstimate],
+    ) -> Result<GraspPlan, clearbench_robot::RobotError> {
+        let model = &self.model;
+        let controlled = Controlled::fetch_arm(model)?;
+        let posture = PostureTask::new(model, self.ready.clone(), 1e-5)?;
+        let configuration = ConfigurationLimit::new(0.95)?;
+        let velocity = VelocityLimit::from_model(model, &controlled);
+        let ik_limits: [&dyn Limit; 2] = [&configuration, &velocity];
+        let mut reachable = |pose: &Isometry3<f64>| {
+            let Ok(mut task) = FrameTask::new(model, GRIPPER_LINK, 1.0, 1.0) else {
+                return false;
+            };
+            task.set_target(*pose).is_ok()
+                && reach(
+                    model,
+                    &self.ready,
+                    &controlled,
+                    &task,
+                    &posture,
+                    &ik_limits,
+                    0.01,
+                    600,
+                    (1e-3, 0.01),
+                )
+                .is_some()
+        };
+        let params = GraspParams {
+            support_z_m: Some(self.table_z),
+            height_fraction: grasp_height_fraction(category),
+            ..GraspParams::default()
+        };
+        plan_side_grasp(
+            target,
+            obstacles,
+            &Point3::origin(),
+            &params,
+            &mut reachable,
+        )
+    }
+
+    /// Approaches open, closes on `instance`, lifts and holds: the pick succeeds when the
+    /// object is ≥ 5 cm above the table and still in the gripper after
+    /// [`HOLD_CHECK_SECS`].
+    fn pick(
+        &mut self,
+        instance: &str,
+        grasp: &GraspPlan,
+    ) -> Result<Option<PickFailure>, TaskError> {
+        let (world, controller) = (&mut self.world, &mut self.controller);
+        let limits = MoveLimits::default();
+        controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
+        // Come in from above the pre-grasp pose so that the arm never sweeps through the object.
+        let above = nalgebra::Translation3::new(0.0, 0.0, 0.25) * grasp.pre_grasp;
+        controller.follow(world, &CartesianMove::new(self.start, above, &limits)?, 0.2)?;
+        controller.follow(
+            world,
+            &CartesianMove::new(above, grasp.pre_grasp, &limits)?,
+            0.3,
+        )?;
+        // The last 10 cm slowly, so that a light cup is not shoved.
+        let slow = MoveLimits {
+            max_speed_m_s: 0.04,
+            ..MoveLimits::default()
+        };
+        controller.follow(
+            world,
+            &CartesianMove::new(grasp.pre_grasp, grasp.grasp, &slow)?,
+            0.3,
+        )?;
+        controller.grip(world, &GripperCommand::close(60.0)?)?;
+        controller.follow(world, &hold(grasp.grasp, 0.8)?, 0.0)?;
+        controller.follow(
+            world,
+            &CartesianMove::new(grasp.grasp, grasp.lift, &limits)?,
+            0.0,
+        )?;
+        controller.follow(world, &hold(grasp.lift, HOLD_CHECK_SECS)?, 0.0)?;
+        let lifted = world.body_pose(instance)?;
+        let bottom = lifted.translation.z - world.objects()[instance].size()[2] / 2.0;
+        let gripper = world.link_pose(GRIPPER_LINK)?;
+        let held = (gripper.translation.vector - lifted.translation.vector).norm() < 0.05;
+        if bottom - self.table_z >= 0.05 && held {
+            return Ok(None);
+        }
+        Ok(Some(PickFailure {
+            failure: format!(
+                "pick: object bottom {:.1} cm above the table, {} the gripper",
+                (bottom - self.table_z) * 100.0,
+                if held { "in" } else { "not in" }
+            ),
+            tilt_deg: tilt_deg(&lifted),
+        }))
+    }
+}
+
 /// Runs one pick-and-place of `instance` placed by `seed`, to `place_xy` on the table, with
 /// poses from `pose_source`; fails with [`TaskError::Timeout`] past `budget_secs` of
 /// simulated time.
@@ -120,153 +335,54 @@ pub fn pick_and_place(
     pose_source: &PoseSource,
     budget_secs: f64,
 ) -> Result<PickPlaceOutcome, TaskError> {
-    let model: RobotModel = doc.model()?;
-    let ready = model.configuration_from_named(READY)?;
-    let spec = WorldSpec {
-        robot: Some((doc.clone(), ready.clone())),
-        objects: vec![ObjectPlacement {
-            instance: instance.to_owned(),
-            world_from_object: None,
-        }],
-        ..Default::default()
+    let placement = ObjectPlacement {
+        instance: instance.to_owned(),
+        world_from_object: None,
     };
-    let mut world = SimWorld::new(spec, seed)?;
-    let table_z = world.spec().table.as_ref().map_or(0.0, |t| t.top_z());
-    let mut controller = ArmController::new(model.clone(), ready.clone())?;
-    controller.set_budget(budget_secs);
-    let limits = MoveLimits::default();
-    // Let the object settle.
-    let start = controller.commanded_gripper_pose();
-    controller.follow(&mut world, &hold(start, 0.3)?, 0.0)?;
-
-    let object = world.objects()[instance].clone();
-    let truth = world.body_pose(instance)?;
-    let (world_from_object, size_m) = pose_source.estimate(&truth, object.size(), seed);
-    let pose_error = PoseError {
-        translation_m: (world_from_object.translation.vector - truth.translation.vector).norm(),
-        rotation_deg: (world_from_object.rotation * Vector3::z())
-            .angle(&(truth.rotation * Vector3::z()))
-            .to_degrees(),
-        scale_rel: size_m
-            .iter()
-            .zip(object.size())
-            .map(|(e, t)| (e / t - 1.0).abs())
-            .fold(0.0, f64::max),
+    let mut scene = Scene::new(doc, vec![placement], seed, budget_secs)?;
+    scene.settle(0.3)?;
+    let object = scene.world.objects()[instance].clone();
+    let (estimate, pose_error) = scene.estimate(instance, pose_source, seed)?;
+    let failed = |scene: &Scene, failure: String, tilt_deg: f64| PickPlaceOutcome {
+        pose_error,
+        pick_success: false,
+        place_success: false,
+        failure: Some(failure),
+        sim_secs: scene.world.time_secs(),
+        place_error_m: f64::NAN,
+        tilt_deg,
     };
-    let estimate = ObjectEstimate {
-        name: instance.to_owned(),
-        world_from_object,
-        size_m,
-    };
-    // Reachability by running the IK kinematically from the ready pose.
-    let controlled = Controlled::fetch_arm(&model)?;
-    let posture = PostureTask::new(&model, ready.clone(), 1e-5)?;
-    let configuration = ConfigurationLimit::new(0.95)?;
-    let velocity = VelocityLimit::from_model(&model, &controlled);
-    let ik_limits: [&dyn Limit; 2] = [&configuration, &velocity];
-    let mut reachable = |pose: &Isometry3<f64>| {
-        let Ok(mut task) = FrameTask::new(&model, GRIPPER_LINK, 1.0, 1.0) else {
-            return false;
-        };
-        task.set_target(*pose).is_ok()
-            && reach(
-                &model,
-                &ready,
-                &controlled,
-                &task,
-                &posture,
-                &ik_limits,
-                0.01,
-                600,
-                (1e-3, 0.01),
-            )
-            .is_some()
-    };
-    let params = GraspParams {
-        support_z_m: Some(table_z),
-        ..GraspParams::default()
-    };
-    let grasp = match plan_side_grasp(&estimate, &[], &Point3::origin(), &params, &mut reachable) {
+    let grasp = match scene.plan_grasp(&estimate, object.spec.category, &[]) {
         Ok(g) => g,
         Err(e) => {
-            return Ok(PickPlaceOutcome {
-                pose_error,
-                pick_success: false,
-                place_success: false,
-                failure: Some(e.to_string()),
-                sim_secs: world.time_secs(),
-                place_error_m: f64::NAN,
-                tilt_deg: tilt_deg(&estimate.world_from_object),
-            });
+            let tilt = tilt_deg(&estimate.world_from_object);
+            return Ok(failed(&scene, e.to_string(), tilt));
         }
     };
-
-    // Approach open, close, lift.
-    controller.grip(&mut world, &GripperCommand::open(0.05, 60.0))?;
-    // Come in from above the pre-grasp pose so that the arm never sweeps through the object.
-    let above = nalgebra::Translation3::new(0.0, 0.0, 0.25) * grasp.pre_grasp;
-    controller.follow(&mut world, &CartesianMove::new(start, above, &limits)?, 0.2)?;
-    controller.follow(
-        &mut world,
-        &CartesianMove::new(above, grasp.pre_grasp, &limits)?,
-        0.3,
-    )?;
-    // The last 10 cm slowly, so that a light cup is not shoved.
-    let slow = MoveLimits {
-        max_speed_m_s: 0.04,
-        ..MoveLimits::default()
-    };
-    controller.follow(
-        &mut world,
-        &CartesianMove::new(grasp.pre_grasp, grasp.grasp, &slow)?,
-        0.3,
-    )?;
-    controller.grip(&mut world, &GripperCommand::close(60.0)?)?;
-    controller.follow(&mut world, &hold(grasp.grasp, 0.8)?, 0.0)?;
-    controller.follow(
-        &mut world,
-        &CartesianMove::new(grasp.grasp, grasp.lift, &limits)?,
-        0.0,
-    )?;
-    controller.follow(&mut world, &hold(grasp.lift, 1.0)?, 0.0)?;
-    let lifted = world.body_pose(instance)?;
-    let bottom = lifted.translation.z - object.size()[2] / 2.0;
-    let gripper = world.link_pose(GRIPPER_LINK)?;
-    let held = (gripper.translation.vector - lifted.translation.vector).norm() < 0.05;
-    let pick_success = bottom - table_z >= 0.05 && held;
-    if !pick_success {
-        return Ok(PickPlaceOutcome {
-            pose_error,
-            pick_success,
-            place_success: false,
-            failure: Some(format!(
-                "pick: object bottom {:.1} cm above the table, {} the gripper",
-                (bottom - table_z) * 100.0,
-                if held { "in" } else { "not in" }
-            )),
-            sim_secs: world.time_secs(),
-            place_error_m: f64::NAN,
-            tilt_deg: tilt_deg(&lifted),
-        });
+    if let Some(PickFailure { failure, tilt_deg }) = scene.pick(instance, &grasp)? {
+        return Ok(failed(&scene, failure, tilt_deg));
     }
 
     // Place upright at the target, release, retreat.
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
+    let limits = MoveLimits::default();
+    let table_z = scene.table_z;
     let target = Point3::new(place_xy[0], place_xy[1], table_z);
     let place = plan_place(&grasp, object.size(), &target, 0.02, 0.10);
     controller.follow(
-        &mut world,
+        world,
         &CartesianMove::new(grasp.lift, place.pre_place, &limits)?,
         0.2,
     )?;
     controller.follow(
-        &mut world,
+        world,
         &CartesianMove::new(place.pre_place, place.place, &limits)?,
         0.3,
     )?;
-    controller.grip(&mut world, &GripperCommand::open(0.05, 60.0))?;
-    controller.follow(&mut world, &hold(place.place, 0.8)?, 0.0)?;
+    controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
+    controller.follow(world, &hold(place.place, 0.8)?, 0.0)?;
     controller.follow(
-        &mut world,
+        world,
         &CartesianMove::new(place.place, place.retreat, &limits)?,
         0.5,
     )?;
@@ -279,7 +395,7 @@ pub fn pick_and_place(
     let place_success = tilt < 10.0 && error < 0.03 && resting;
     Ok(PickPlaceOutcome {
         pose_error,
-        pick_success,
+        pick_success: true,
         place_success,
         failure: (!place_success).then(|| {
             format!(
@@ -295,5 +411,154 @@ pub fn pick_and_place(
         sim_secs: world.time_secs(),
         place_error_m: error,
         tilt_deg: tilt,
+    })
+}
+
+/// The outcome of one pouring episode.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PourOutcome {
+    /// Estimate error of the pose source, for the cup.
+    pub pose_error: PoseError,
+    /// The cup was ≥ 5 cm above the table and still held after 1 s.
+    pub pick_success: bool,
+    /// At least [`POUR_SUCCESS_FRACTION`] of the water ended in the bowl.
+    pub pour_success: bool,
+    /// Share of the water spheres inside the bowl at the end.
+    pub pour_fraction: f64,
+    /// Why the episode stopped short, if it did.
+    pub failure: Option<String>,
+    /// Simulated time, s.
+    pub sim_secs: f64,
+}
+
+/// Upright poses of a pouring episode's cup and bowl, drawn from `seed`: the cup on the
+/// robot's left (y 0.05–0.22 m), the bowl on its right (y −0.22 to −0.12 m), both 0.70–0.80 m
+/// ahead, at random yaw.
+fn pour_layout(
+    cup: &ObjectModel,
+    bowl: &ObjectModel,
+    table_z: f64,
+    seed: u64,
+) -> [Isometry3<f64>; 2] {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x706f_7572);
+    let mut upright = |model: &ObjectModel, y: std::ops::RangeInclusive<f64>| {
+        let (x, y) = (rng.random_range(0.70..=0.80), rng.random_range(y));
+        let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        Isometry3::from_parts(
+            nalgebra::Translation3::new(x, y, table_z + model.size()[2] / 2.0 + 0.001),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        )
+    };
+    [upright(cup, 0.05..=0.22), upright(bowl, -0.22..=-0.12)]
+}
+
+/// Runs one pouring episode: `cup` filled with [`POUR_SPHERES`] water spheres and `bowl`,
+/// placed by `seed`; the robot picks the cup, holds it upright above the bowl, tilts it,
+/// waits for the water and turns it upright again. Poses come from `pose_source`; fails with
+/// [`TaskError::Timeout`] past `budget_secs` of simulated time.
+pub fn pour(
+    doc: &UrdfDocument,
+    cup: &str,
+    bowl: &str,
+    seed: u64,
+    pose_source: &PoseSource,
+    budget_secs: f64,
+) -> Result<PourOutcome, TaskError> {
+    let models = [cup, bowl].map(|name| {
+        find_object(name)
+            .map(|spec| ObjectModel::new(&spec))
+            .ok_or_else(|| TaskError::Usage(format!("unknown object instance {name:?}")))
+    });
+    let [cup_model, bowl_model] = models;
+    let (cup_model, bowl_model) = (cup_model?, bowl_model?);
+    let table_z = clearbench_sim::TableSpec::default().top_z();
+    let poses = pour_layout(&cup_model, &bowl_model, table_z, seed);
+    let placements = [cup, bowl]
+        .into_iter()
+        .zip(poses)
+        .map(|(name, pose)| ObjectPlacement {
+            instance: name.to_owned(),
+            world_from_object: Some(pose),
+        })
+        .collect();
+    let mut scene = Scene::new(doc, placements, seed, budget_secs)?;
+    scene.settle(0.1)?;
+    let water = scene
+        .world
+        .add_liquid(cup, POUR_SPHERES, POUR_SPHERE_RADIUS_M, seed)?;
+    scene.settle(0.6)?;
+    let (cup_estimate, pose_error) = scene.estimate(cup, pose_source, seed)?;
+    let (bowl_estimate, _) = scene.estimate(bowl, pose_source, seed ^ 0xb0_71)?;
+    let in_bowl = |scene: &Scene| -> Result<f64, TaskError> {
+        let world_from_bowl = scene.world.body_pose(bowl)?;
+        let mut inside = 0;
+        for name in &water {
+            let p = world_from_bowl.inverse()
+                * Point3::from(scene.world.body_pose(name)?.translation.vector);
+            let z = p.z.clamp(bowl_model.floor_z(), bowl_model.rim_z());
+            let radial = (p.x * p.x + p.y * p.y).sqrt();
+            if p.z <= bowl_model.rim_z()
+                && p.z >= bowl_model.floor_z() - POUR_SPHERE_RADIUS_M
+                && radial <= bowl_model.inner_radius_at(z)
+            {
+                inside += 1;
+            }
+        }
+        Ok(inside as f64 / water.len().max(1) as f64)
+    };
+    let failed = |scene: &Scene, failure: String| -> Result<PourOutcome, TaskError> {
+        Ok(PourOutcome {
+            pose_error,
+            pick_success: false,
+            pour_success: false,
+            pour_fraction: in_bowl(scene)?,
+            failure: Some(failure),
+            sim_secs: scene.world.time_secs(),
+        })
+    };
+    let grasp = match scene.plan_grasp(
+        &cup_estimate,
+        cup_model.spec.category,
+        std::slice::from_ref(&bowl_estimate),
+    ) {
+        Ok(g) => g,
+        Err(e) => return failed(&scene, e.to_string()),
+    };
+    if let Some(PickFailure { failure, .. }) = scene.pick(cup, &grasp)? {
+        return failed(&scene, failure);
+    }
+    let plan = plan_pour(
+        &grasp,
+        cup_estimate.size_m,
+        &Point3::from(cup_estimate.world_from_object.translation.vector),
+        &bowl_estimate,
+        POUR_CLEARANCE_M,
+        POUR_TILT_RAD,
+    );
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
+    // Carry gently, so that the water does not slosh out, then tilt about the lip.
+    let carry = MoveLimits {
+        max_speed_m_s: 0.1,
+        max_accel_m_s2: 0.25,
+        ..MoveLimits::default()
+    };
+    controller.follow(
+        world,
+        &CartesianMove::new(grasp.lift, plan.above, &carry)?,
+        0.5,
+    )?;
+    controller.follow(world, &plan.tilt(0.0, plan.tilt_rad, &carry), 2.0)?;
+    controller.follow(world, &plan.tilt(plan.tilt_rad, 0.0, &carry), 1.0)?;
+    let fraction = in_bowl(&scene)?;
+    let pour_success = fraction >= POUR_SUCCESS_FRACTION;
+    Ok(PourOutcome {
+        pose_error,
+        pick_success: true,
+        pour_success,
+        pour_fraction: fraction,
+        failure: (!pour_success)
+            .then(|| format!("pour: {:.0} % of the water in the bowl", fraction * 100.0)),
+        sim_secs: scene.world.time_secs(),
     })
 }

@@ -3,7 +3,10 @@
 //! - [`urdf_report`]: the tree and link poses of a URDF (`clearbench urdf`).
 //! - [`objects_table`], [`export_meshes`]: the transparent object library (`clearbench objects`).
 //! - [`render_scene`], [`write_frame`]: one RGB-D frame of a seeded scene (`clearbench render`).
-//! - [`bench_pick_place`]: the pick-and-place benchmark (`clearbench bench pick-place`).
+//! - [`bench`]: the pick-and-place and pouring benchmarks (`clearbench bench pick-place|pour`);
+//!   [`chart_data`] and [`draw_chart`] chart success against pose error (`bench chart`).
+//! - [`generate_dataset`]: RGB-D training and test images for the perception models
+//!   (`clearbench dataset`).
 //! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
 //! - [`ArmController`]: the IK driving the simulated Fetch's motors at [`CONTROL_RATE_HZ`];
 //!   `clearbench demo reach` moves the gripper through targets with it.
@@ -12,7 +15,9 @@
 //! and exits with code 2.
 
 mod bench;
+mod chart;
 mod control;
+mod dataset_cmd;
 mod demo;
 mod episode;
 mod error;
@@ -22,12 +27,19 @@ mod simulate;
 mod urdf_info;
 
 pub use bench::{
-    BenchOptions, EpisodeResult, PLACE_TARGET_XY, Rate, bench_pick_place, merge_results,
+    BenchOptions, BenchTask, EpisodeResult, PLACE_TARGET_XY, Rate, bench, merge_results,
     parse_shard, results_table,
 };
+pub use chart::{ChartBin, ChartData, FONT_CANDIDATES, chart_data, draw_chart};
 pub use control::{ArmController, CONTROL_RATE_HZ};
+pub use dataset_cmd::{
+    DatasetOptions, DatasetReport, frame_to_image, generate_dataset, render_dataset_image,
+};
 pub use demo::{ReachResult, demo_reach};
-pub use episode::{PickPlaceOutcome, PoseError, PoseSource, pick_and_place};
+pub use episode::{
+    POUR_SPHERES, POUR_SUCCESS_FRACTION, PickPlaceOutcome, PoseError, PoseSource, PourOutcome,
+    pick_and_place, pour,
+};
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
 pub use render_cmd::{
