@@ -1,5 +1,6 @@
-//! Fixed-seed oracle pick-and-place episodes of a water cup and a wine glass succeed: the object is lifted 5 cm
-//! and held for 1 s, then rests upright within 3 cm of the target.
+//! Fixed-seed oracle pick-and-place episodes of a water cup and a wine glass, alone and among
+//! distractors, succeed: the object is lifted 5 cm and held for 1 s, then rests upright within
+//! 3 cm of the target.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_tasks::{PoseSource, default_fetch_urdf, pick_and_place};
@@ -7,10 +8,16 @@ use clearbench_tasks::{PoseSource, default_fetch_urdf, pick_and_place};
 #[test]
 fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
     let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
-    for (instance, seed) in [("water_cup_10", 1), ("wine_cup_11", 4)] {
+    let distractors = ["bowl_11", "bowl_09"].map(String::from);
+    for (instance, others, seed) in [
+        ("water_cup_10", &[][..], 1),
+        ("wine_cup_11", &[][..], 4),
+        ("water_cup_09", &distractors[..], 6038094601263162090),
+    ] {
         let outcome = pick_and_place(
             &doc,
             instance,
+            others,
             seed,
             [0.75, -0.15],
             &PoseSource::Oracle,
@@ -32,6 +39,7 @@ fn an_episode_past_its_budget_times_out() -> Result<(), Box<dyn std::error::Erro
     let result = pick_and_place(
         &doc,
         "water_cup_10",
+        &[],
         1,
         [0.75, -0.15],
         &PoseSource::Oracle,

@@ -22,5 +22,15 @@ pub const READY: [(&str, f64); 6] = [
     ("wrist_flex_joint", -1.0),
 ];
 
+/// Joints a table-top task never moves: the wheels, the head and the bellows. Simulations may
+/// lock them where they start.
+pub const IDLE_IN_TABLE_TASKS: [&str; 5] = [
+    "r_wheel_joint",
+    "l_wheel_joint",
+    "head_pan_joint",
+    "head_tilt_joint",
+    "bellows_joint",
+];
+
 /// The link the grasp frame is attached to.
 pub const GRIPPER_LINK: &str = "gripper_link";

@@ -16,8 +16,9 @@ mod error;
 pub mod objects;
 pub mod render;
 mod robot;
+mod simplify;
 mod world;
 
 pub use error::SimError;
-pub use robot::{MotorGains, SimRobot};
+pub use robot::{MotorGains, RobotSimplification, SimRobot};
 pub use world::{GRAVITY_M_S2, ObjectPlacement, SimWorld, TIMESTEP_SECS, TableSpec, WorldSpec};

@@ -39,10 +39,24 @@ impl Default for MotorGains {
     }
 }
 
-/// One movable joint as seen in the multibody.
+/// How the simulated robot may be simplified for speed without changing what a task sees
+/// (the default changes nothing).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobotSimplification {
+    /// Movable joints held fixed at their start value: the multibody loses their degrees of
+    /// freedom; their positions read as that value and commands to them are ignored.
+    pub locked_joints: Vec<String>,
+    /// Merge links attached by fixed joints into their parents (their frames are still
+    /// available through [`SimRobot::world_from_link`]).
+    pub merge_fixed_links: bool,
+}
+
+/// One movable joint as seen in the multibody; `handle` is `None` for a locked joint.
 #[derive(Clone, Copy, Debug)]
 struct DofLink {
-    handle: MultibodyJointHandle,
+    handle: Option<MultibodyJointHandle>,
+    /// The value a locked joint holds.
+    locked_at: f64,
     axis: JointAxis,
     /// Index into the joint's 6 coordinates.
     coordinate: usize,
@@ -98,12 +112,18 @@ fn repair_inertias(robot: &mut urdf_rs::Robot) -> Vec<String> {
 
 impl SimRobot {
     /// Inserts the robot of `doc` with its root fixed at `world_from_base`, at configuration
-    /// `q0` (checked against the limits), commanded to hold `q0`.
+    /// `q0` (checked against the limits), commanded to hold `q0`, simplified as
+    /// `simplification` says.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the world's sets are passed separately"
+    )]
     pub fn insert(
         doc: &UrdfDocument,
         world_from_base: Isometry3<f64>,
         q0: &DVector<f64>,
         gains: &MotorGains,
+        simplification: &RobotSimplification,
         bodies: &mut RigidBodySet,
         colliders: &mut ColliderSet,
         multibodies: &mut MultibodyJointSet,
@@ -119,6 +139,15 @@ impl SimRobot {
             ..Default::default()
         };
         let mut robot = doc.robot.clone();
+        let locked = simplification
+            .locked_joints
+            .iter()
+            .map(|name| Ok((name.clone(), q0[model.dof_of(name)?])))
+            .collect::<Result<Vec<_>, SimError>>()?;
+        crate::simplify::lock_joints(&mut robot, &locked);
+        if simplification.merge_fixed_links {
+            crate::simplify::merge_fixed_links(&mut robot);
+        }
         let warnings = repair_inertias(&mut robot);
         // Mesh filenames are already absolute paths.
         let mut urdf = UrdfRobot::from_robot(&robot, options, Path::new("/"));
@@ -150,8 +179,17 @@ impl SimRobot {
                 });
             }
         }
-        let body_links: Vec<usize> = urdf.links.iter().map(|l| l.urdf_link_index).collect();
-        let joint_ids: Vec<usize> = urdf.joints.iter().map(|j| j.urdf_joint_index).collect();
+        // Links and joints of the (possibly simplified) description, by the model's ids.
+        let body_links: Vec<usize> = urdf
+            .links
+            .iter()
+            .map(|l| model.link_id(&robot.links[l.urdf_link_index].name))
+            .collect::<Result<_, _>>()?;
+        let joint_names: Vec<&str> = urdf
+            .joints
+            .iter()
+            .map(|j| robot.joints[j.urdf_joint_index].name.as_str())
+            .collect();
         let handles = urdf.insert_using_multibody_joints(
             bodies,
             colliders,
@@ -169,18 +207,21 @@ impl SimRobot {
             }
         }
         let mut dofs = Vec::with_capacity(model.n_dof());
-        for joint in model.movable_joints() {
-            let urdf_index = model
-                .joint_id(&joint.name)
-                .unwrap_or_else(|| unreachable!("movable joints come from the model"));
-            let handle = joint_ids
-                .iter()
-                .position(|&j| j == urdf_index)
-                .and_then(|k| handles.joints[k].joint)
-                .ok_or_else(|| SimError::UnknownBody {
-                    name: format!("multibody joint for `{}`", joint.name),
-                    valid: Vec::new(),
-                })?;
+        for (dof, joint) in model.movable_joints().enumerate() {
+            let handle = if locked.iter().any(|(name, _)| *name == joint.name) {
+                None
+            } else {
+                Some(
+                    joint_names
+                        .iter()
+                        .position(|&j| j == joint.name)
+                        .and_then(|k| handles.joints[k].joint)
+                        .ok_or_else(|| SimError::UnknownBody {
+                            name: format!("multibody joint for `{}`", joint.name),
+                            valid: Vec::new(),
+                        })?,
+                )
+            };
             let prismatic = joint.kind == JointKind::Prismatic;
             let saturation = if prismatic {
                 gains.prismatic_saturation_m
@@ -189,6 +230,7 @@ impl SimRobot {
             };
             dofs.push(DofLink {
                 handle,
+                locked_at: q0[dof],
                 axis: if prismatic {
                     JointAxis::LinX
                 } else {
@@ -218,11 +260,12 @@ impl SimRobot {
     pub fn joint_positions(&self, multibodies: &MultibodyJointSet) -> DVector<f64> {
         DVector::from_iterator(
             self.dofs.len(),
-            self.dofs.iter().map(|d| {
-                multibodies
-                    .get(d.handle)
+            self.dofs.iter().map(|d| match d.handle {
+                None => d.locked_at,
+                Some(handle) => multibodies
+                    .get(handle)
                     .and_then(|(mb, link)| mb.link(link))
-                    .map_or(0.0, |l| l.joint.coords()[d.coordinate] as f64)
+                    .map_or(0.0, |l| l.joint.coords()[d.coordinate] as f64),
             }),
         )
     }
@@ -232,8 +275,8 @@ impl SimRobot {
         DVector::from_iterator(
             self.dofs.len(),
             self.dofs.iter().map(|d| {
-                multibodies
-                    .get(d.handle)
+                d.handle
+                    .and_then(|handle| multibodies.get(handle))
                     .and_then(|(mb, link)| mb.link(link).map(|l| mb.joint_velocity(l)[0]))
                     .map_or(0.0, |v| v as f64)
             }),
@@ -251,7 +294,7 @@ impl SimRobot {
         self.model.check_configuration(q)?;
         let current = self.joint_positions(multibodies);
         for (k, d) in self.dofs.iter().enumerate() {
-            if let Some((mb, link_id)) = multibodies.get_mut(d.handle) {
+            if let Some((mb, link_id)) = d.handle.and_then(|h| multibodies.get_mut(h)) {
                 let Some(link) = mb.link(link_id) else {
                     continue;
                 };
@@ -265,8 +308,9 @@ impl SimRobot {
         self.set_joint_velocities_zero(multibodies);
         if let Some((mb, _)) = self
             .dofs
-            .first()
-            .and_then(|d| multibodies.get_mut(d.handle))
+            .iter()
+            .find_map(|d| d.handle)
+            .and_then(|h| multibodies.get_mut(h))
         {
             mb.forward_kinematics(bodies, true);
             mb.update_rigid_bodies(bodies, true);
@@ -287,8 +331,9 @@ impl SimRobot {
     fn set_joint_velocities_zero(&self, multibodies: &mut MultibodyJointSet) {
         if let Some((mb, _)) = self
             .dofs
-            .first()
-            .and_then(|d| multibodies.get_mut(d.handle))
+            .iter()
+            .find_map(|d| d.handle)
+            .and_then(|h| multibodies.get_mut(h))
         {
             mb.generalized_velocity_mut().fill(0.0);
         }
@@ -349,7 +394,7 @@ impl SimRobot {
         forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
         let hold = gravity_torques(&self.model, &self.scratch, gravity);
         for (k, d) in self.dofs.iter().enumerate() {
-            let Some((mb, link_id)) = multibodies.get_mut(d.handle) else {
+            let Some((mb, link_id)) = d.handle.and_then(|h| multibodies.get_mut(h)) else {
                 continue;
             };
             let Some(link) = mb.link_mut(link_id) else {

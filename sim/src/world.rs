@@ -10,7 +10,7 @@ use rapier3d::prelude::*;
 
 use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
 use crate::objects::{BoxPiece, DecompositionParams, ObjectModel, find_object};
-use crate::{MotorGains, SimError, SimRobot};
+use crate::{MotorGains, RobotSimplification, SimError, SimRobot};
 
 /// The fixed physics timestep, s: 240 Hz, so that 2–4 mm glass walls stop 4 mm liquid
 /// spheres and a grasp stays stable.
@@ -64,6 +64,8 @@ pub struct WorldSpec {
     pub robot: Option<(UrdfDocument, DVector<f64>)>,
     /// Motor gains of the robot.
     pub gains: MotorGains,
+    /// Simplifications of the simulated robot (default: none).
+    pub simplification: RobotSimplification,
     /// The table, or `None`.
     pub table: Option<TableSpec>,
     /// Objects, inserted in this order.
@@ -83,6 +85,7 @@ impl Default for WorldSpec {
         Self {
             robot: None,
             gains: MotorGains::default(),
+            simplification: RobotSimplification::default(),
             table: Some(TableSpec::default()),
             objects: Vec::new(),
             decomposition: DecompositionParams::default(),
@@ -168,6 +171,7 @@ impl SimWorld {
                 Isometry3::identity(),
                 q0,
                 &spec.gains,
+                &spec.simplification,
                 &mut physics.bodies,
                 &mut physics.colliders,
                 &mut physics.multibody_joints,

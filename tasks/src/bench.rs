@@ -103,6 +103,9 @@ pub struct EpisodeResult {
     /// Pouring: the bowl poured into.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bowl: Option<String>,
+    /// Pick-and-place: the other objects on the table.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub distractors: Vec<String>,
     /// Pick succeeded.
     pub pick_success: bool,
     /// Pick-and-place: the place succeeded.
@@ -211,26 +214,36 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
         ));
     }
     // The episode list: per category, instances of the split in turn; pouring meets every
-    // bowl in turn.
+    // bowl in turn; pick-and-place scenes hold 0–2 distractors of the split besides.
+    let everything: Vec<String> = instances
+        .iter()
+        .filter(|o| o.split == options.split)
+        .map(|o| o.name.clone())
+        .collect();
     let mut list = Vec::new();
     for &category in &options.categories {
         let pool = pool_of(category);
         for k in 0..options.episodes {
             let index = list.len();
-            let bowl = (options.task == BenchTask::Pour)
-                .then(|| bowls[(k / pool.len()) % bowls.len()].clone());
-            list.push((
+            let seed = episode_seed(options.seed, index);
+            let instance = pool[k % pool.len()].clone();
+            let (bowl, distractors) = match options.task {
+                BenchTask::Pour => (Some(bowls[(k / pool.len()) % bowls.len()].clone()), vec![]),
+                BenchTask::PickPlace => (None, pick_distractors(&everything, &instance, seed)),
+            };
+            list.push(Planned {
                 index,
-                episode_seed(options.seed, index),
+                seed,
                 category,
-                pool[k % pool.len()].clone(),
+                instance,
                 bowl,
-            ));
+                distractors,
+            });
         }
     }
     if let Some((k, n)) = options.shard {
         parse_shard(&format!("{k}/{n}"))?;
-        list.retain(|(index, ..)| index % n == k - 1);
+        list.retain(|p| p.index % n == k - 1);
     }
     fs::create_dir_all(&options.out)
         .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", options.out.display())))?;
@@ -277,29 +290,21 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
     let results: Vec<EpisodeResult> =
         pool.install(|| -> Result<Vec<EpisodeResult>, TaskError> {
             list.par_iter()
-                .map(|(index, seed, category, instance, bowl)| {
+                .map(|planned| {
+                    let Planned {
+                        index,
+                        seed,
+                        category,
+                        instance,
+                        bowl,
+                        distractors,
+                    } = planned;
                     if let Some(done) = finished(*index, *seed, instance) {
                         bar.inc(1);
                         return Ok(done);
                     }
                     let start = Instant::now();
-                    // A panic inside one episode is recorded as a crash; the run goes on.
-                    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_episode(options, &doc, instance, bowl.as_deref(), *seed)
-                    }));
-                    let outcome: Result<Outcome, String> = match outcome {
-                        Ok(Ok(o)) => Ok(o),
-                        Ok(Err(TaskError::Timeout { .. })) => Err("timeout".to_owned()),
-                        Ok(Err(e)) => Err(format!("error: {e}")),
-                        Err(panic) => Err(format!(
-                            "crash: {}",
-                            panic
-                                .downcast_ref::<String>()
-                                .cloned()
-                                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
-                                .unwrap_or_else(|| "panic".into())
-                        )),
-                    };
+                    let outcome = caught(|| run_episode(options, &doc, planned));
                     bar.inc(1);
                     let wall_secs = start.elapsed().as_secs_f64();
                     // A failed run counts as an episode that neither picked nor placed.
@@ -318,6 +323,7 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
                         category: *category,
                         instance: instance.clone(),
                         bowl: bowl.clone(),
+                        distractors: distractors.clone(),
                         pick_success: o.pick_success,
                         place_success: stage.filter(|_| !pour),
                         pour_success: stage.filter(|_| pour),
@@ -485,18 +491,66 @@ pub fn results_table(document: &serde_json::Value) -> String {
     out
 }
 
+/// Runs one episode, turning what stops it into the recorded failure: `timeout` past its
+/// budget, `error: ...` for an error, and `crash: ...` with the message for a panic (the run
+/// goes on).
+fn caught<T>(episode: impl FnOnce() -> Result<T, TaskError>) -> Result<T, String> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(episode)) {
+        Ok(Ok(o)) => Ok(o),
+        Ok(Err(TaskError::Timeout { .. })) => Err("timeout".to_owned()),
+        Ok(Err(e)) => Err(format!("error: {e}")),
+        Err(panic) => Err(format!(
+            "crash: {}",
+            panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+                .unwrap_or_else(|| "panic".into())
+        )),
+    }
+}
+
+/// One episode of the list.
+struct Planned {
+    index: usize,
+    seed: u64,
+    category: Category,
+    instance: String,
+    bowl: Option<String>,
+    distractors: Vec<String>,
+}
+
+/// 0–2 distractors for a pick-and-place of `target`, drawn from `seed` among `pool`.
+fn pick_distractors(pool: &[String], target: &str, seed: u64) -> Vec<String> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x6469_7374);
+    let mut others: Vec<&String> = pool.iter().filter(|n| *n != target).collect();
+    let count = rng.random_range(0..=2usize).min(others.len());
+    (0..count)
+        .map(|_| others.remove(rng.random_range(0..others.len())).clone())
+        .collect()
+}
+
 /// One episode of `options.task`.
 fn run_episode(
     options: &BenchOptions,
     doc: &UrdfDocument,
-    instance: &str,
-    bowl: Option<&str>,
-    seed: u64,
+    planned: &Planned,
 ) -> Result<Outcome, TaskError> {
     let (source, budget) = (&options.pose_source, options.budget_secs);
-    Ok(match bowl {
+    let (instance, seed) = (planned.instance.as_str(), planned.seed);
+    Ok(match planned.bowl.as_deref() {
         None => {
-            let o = pick_and_place(doc, instance, seed, PLACE_TARGET_XY, source, budget)?;
+            let distractors = &planned.distractors;
+            let o = pick_and_place(
+                doc,
+                instance,
+                distractors,
+                seed,
+                PLACE_TARGET_XY,
+                source,
+                budget,
+            )?;
             Outcome {
                 pick_success: o.pick_success,
                 stage_success: o.place_success,
@@ -518,4 +572,36 @@ fn run_episode(
             }
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panicking_or_timed_out_episode_becomes_its_failure() {
+        let crash = caught::<()>(|| panic!("joint {} exploded", 3));
+        assert_eq!(crash, Err("crash: joint 3 exploded".to_owned()));
+        let crash = caught::<()>(|| std::panic::panic_any(7u8));
+        assert_eq!(crash, Err("crash: panic".to_owned()));
+        let timeout = caught::<()>(|| Err(TaskError::Timeout { budget_secs: 2.0 }));
+        assert_eq!(timeout, Err("timeout".to_owned()));
+        let error = caught::<()>(|| Err(TaskError::Usage("bad".into())));
+        assert_eq!(error, Err("error: bad".to_owned()));
+        assert_eq!(caught(|| Ok(5)), Ok(5));
+    }
+
+    #[test]
+    fn distractors_are_seeded_other_instances() {
+        let pool: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
+        for seed in 0..50 {
+            let d = pick_distractors(&pool, "b", seed);
+            assert!(d.len() <= 2 && !d.iter().any(|n| n == "b"), "{d:?}");
+            assert_eq!(d, pick_distractors(&pool, "b", seed));
+        }
+        let counts: Vec<usize> = (0..50)
+            .map(|s| pick_distractors(&pool, "b", s).len())
+            .collect();
+        assert!((0..=2).all(|n| counts.contains(&n)), "{counts:?}");
+    }
 }

@@ -21,6 +21,49 @@ const STEPS_PER_TICK: usize = 2;
 /// The Fetch's finger joints.
 const FINGERS: [&str; 2] = ["r_gripper_finger_joint", "l_gripper_finger_joint"];
 
+/// Holding an object: how the two fingers share their squeeze.
+///
+/// The Fetch's fingers are driven by one motor through a linkage, so they stay mirrored about
+/// the gripper's centre. Two independent force-limited fingers pushing with equal force leave
+/// the pair free to slide sideways together with the object, centimetres over a carry. While
+/// holding, each finger pushes with `squeeze_n` plus or minus a spring-damper on the pair's
+/// sideways offset, which keeps the object centred the way the linkage does.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GripHold {
+    /// Inward force of each finger with the pair centred, N.
+    pub squeeze_n: f64,
+    /// Extra force per metre of sideways offset of the pair, N/m.
+    pub centring_n_per_m: f64,
+    /// Extra force per m/s of sideways velocity of the pair, N·s/m.
+    pub damping_n_s_per_m: f64,
+    /// Largest extra force, N.
+    pub max_centring_n: f64,
+}
+
+impl GripHold {
+    /// A light hold, 8 N each: enough for a cup resting on a surface, eased before letting go.
+    pub fn light() -> Self {
+        Self {
+            squeeze_n: 8.0,
+            max_centring_n: 4.0,
+            ..Self::default()
+        }
+    }
+}
+
+impl Default for GripHold {
+    /// 45 N each, 5 N/mm, critically damped for the fingers and a 0.2 kg cup, up to ±15 N
+    /// (the Fetch's fingers are limited to 60 N).
+    fn default() -> Self {
+        Self {
+            squeeze_n: 45.0,
+            centring_n_per_m: 5000.0,
+            damping_n_s_per_m: 85.0,
+            max_centring_n: 15.0,
+        }
+    }
+}
+
 /// The arm controller: IK on the commanded configuration, sent to the joint motors.
 pub struct ArmController {
     model: RobotModel,
@@ -34,6 +77,8 @@ pub struct ArmController {
     data: KinematicsData,
     /// Simulated time after which [`ArmController::follow`] stops with a timeout, s.
     budget_secs: f64,
+    /// The hold of a closed gripper, while it holds.
+    hold: Option<GripHold>,
 }
 
 impl ArmController {
@@ -55,6 +100,7 @@ impl ArmController {
             data,
             model,
             budget_secs: f64::INFINITY,
+            hold: None,
         })
     }
 
@@ -111,6 +157,30 @@ impl ArmController {
             self.q_command[dof] = command.finger_position_m;
             world.set_effort_limit(finger, command.max_force_n)?;
         }
+        self.hold = None;
+        Ok(())
+    }
+
+    /// Keeps what a closed gripper holds centred between the fingers (see [`GripHold`]),
+    /// until the next [`ArmController::grip`].
+    pub fn hold_grip(&mut self, hold: GripHold) {
+        self.hold = Some(hold);
+    }
+
+    /// Shares the squeeze of a holding gripper between the fingers for the coming tick.
+    fn share_squeeze(&self, world: &mut SimWorld, hold: &GripHold) -> Result<(), TaskError> {
+        let (q, v) = (world.joint_positions()?, world.joint_velocities()?);
+        let [r, l] = [
+            self.model.dof_of(FINGERS[0])?,
+            self.model.dof_of(FINGERS[1])?,
+        ];
+        // Both fingers open outwards: the pair's offset towards the right finger.
+        let offset = (q[r] - q[l]) / 2.0;
+        let velocity = (v[r] - v[l]) / 2.0;
+        let centring = (hold.centring_n_per_m * offset + hold.damping_n_s_per_m * velocity)
+            .clamp(-hold.max_centring_n, hold.max_centring_n);
+        world.set_effort_limit(FINGERS[0], (hold.squeeze_n + centring).max(0.0))?;
+        world.set_effort_limit(FINGERS[1], (hold.squeeze_n - centring).max(0.0))?;
         Ok(())
     }
 
@@ -133,6 +203,9 @@ impl ArmController {
             let target = motion.pose_at(k as f64 * dt);
             let q = self.tick(&target)?.clone();
             world.set_joint_command(&q)?;
+            if let Some(hold) = self.hold {
+                self.share_squeeze(world, &hold)?;
+            }
             for _ in 0..STEPS_PER_TICK {
                 world.step();
             }

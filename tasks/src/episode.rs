@@ -2,7 +2,7 @@
 //! into a bowl. Both perceive, plan a side grasp from the estimate, pick, and then either put
 //! the object down upright at a target or tilt it over the bowl.
 
-use clearbench_robot::fetch::{GRIPPER_LINK, READY};
+use clearbench_robot::fetch::{GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY};
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
 };
@@ -12,10 +12,10 @@ use clearbench_robot::planning::{
 };
 use clearbench_robot::{RobotModel, UrdfDocument};
 use clearbench_sim::objects::{Category, ObjectModel, find_object};
-use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
+use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
-use crate::{ArmController, TaskError};
+use crate::{ArmController, GripHold, TaskError};
 
 /// Where the fingers close along a category's height, from the bottom: wine glasses on the
 /// bowl, above their centre of mass; the others at the centre.
@@ -141,6 +141,35 @@ const POUR_TILT_RAD: f64 = 135.0 * std::f64::consts::PI / 180.0;
 /// Height of the pouring cup's lip and bottom above the bowl's rim, m.
 const POUR_CLEARANCE_M: f64 = 0.03;
 
+/// The pose source's estimate of `instance` in `world`, and how far it is from the truth.
+fn estimate_in(
+    world: &SimWorld,
+    instance: &str,
+    pose_source: &PoseSource,
+    seed: u64,
+) -> Result<(ObjectEstimate, PoseError), TaskError> {
+    let size = world.objects()[instance].size();
+    let truth = world.body_pose(instance)?;
+    let (world_from_object, size_m) = pose_source.estimate(&truth, size, seed);
+    let pose_error = PoseError {
+        translation_m: (world_from_object.translation.vector - truth.translation.vector).norm(),
+        rotation_deg: (world_from_object.rotation * Vector3::z())
+            .angle(&(truth.rotation * Vector3::z()))
+            .to_degrees(),
+        scale_rel: size_m
+            .iter()
+            .zip(size)
+            .map(|(e, t)| (e / t - 1.0).abs())
+            .fold(0.0, f64::max),
+    };
+    let estimate = ObjectEstimate {
+        name: instance.to_owned(),
+        world_from_object,
+        size_m,
+    };
+    Ok((estimate, pose_error))
+}
+
 /// The robot, world and controller of one episode.
 struct Scene {
     model: RobotModel,
@@ -167,9 +196,20 @@ impl Scene {
     ) -> Result<Self, TaskError> {
         let model: RobotModel = doc.model()?;
         let ready = model.configuration_from_named(READY)?;
+        // The wheels, head and bellows stay put: locking them and merging the links on fixed
+        // joints makes a physics step about twice as fast.
+        let simplification = RobotSimplification {
+            locked_joints: IDLE_IN_TABLE_TASKS
+                .iter()
+                .filter(|name| model.dof_of(name).is_ok())
+                .map(|name| (*name).to_owned())
+                .collect(),
+            merge_fixed_links: true,
+        };
         let spec = WorldSpec {
             robot: Some((doc.clone(), ready.clone())),
             objects,
+            simplification,
             ..Default::default()
         };
         let world = SimWorld::new(spec, seed)?;
@@ -196,31 +236,12 @@ impl Scene {
 
     /// The pose source's estimate of `instance`, and how far it is from the truth.
     fn estimate(
-        &mut self,
+        &self,
         instance: &str,
         pose_source: &PoseSource,
         seed: u64,
     ) -> Result<(ObjectEstimate, PoseError), TaskError> {
-        let size = self.world.objects()[instance].size();
-        let truth = self.world.body_pose(instance)?;
-        let (world_from_object, size_m) = pose_source.estimate(&truth, size, seed);
-        let pose_error = PoseError {
-            translation_m: (world_from_object.translation.vector - truth.translation.vector).norm(),
-            rotation_deg: (world_from_object.rotation * Vector3::z())
-                .angle(&(truth.rotation * Vector3::z()))
-                .to_degrees(),
-            scale_rel: size_m
-                .iter()
-                .zip(size)
-                .map(|(e, t)| (e / t - 1.0).abs())
-                .fold(0.0, f64::max),
-        };
-        let estimate = ObjectEstimate {
-            name: instance.to_owned(),
-            world_from_object,
-            size_m,
-        };
-        Ok((estimate, pose_error))
+        estimate_in(&self.world, instance, pose_source, seed)
     }
 
     /// A side grasp of `target` that the arm reaches (checked by running the IK kinematically
@@ -258,6 +279,7 @@ impl Scene {
         let params = GraspParams {
             support_z_m: Some(self.table_z),
             height_fraction: grasp_height_fraction(category),
+            clearance_m: GRIPPER_CLEARANCE_M,
             ..GraspParams::default()
         };
         plan_side_grasp(
@@ -300,6 +322,7 @@ impl Scene {
         )?;
         controller.grip(world, &GripperCommand::close(60.0)?)?;
         controller.follow(world, &hold(grasp.grasp, 0.8)?, 0.0)?;
+        controller.hold_grip(GripHold::default());
         controller.follow(
             world,
             &CartesianMove::new(grasp.grasp, grasp.lift, &limits)?,
@@ -324,23 +347,122 @@ impl Scene {
     }
 }
 
-/// Runs one pick-and-place of `instance` placed by `seed`, to `place_xy` on the table, with
-/// poses from `pose_source`; fails with [`TaskError::Timeout`] past `budget_secs` of
-/// simulated time.
+/// Where pick-and-place targets go on the table, `[x_min, x_max, y_min, y_max]`, m: within
+/// the Fetch's reach, clear of the table edge for the forearm.
+const PICK_REGION_M: [f64; 4] = [0.68, 0.85, -0.25, 0.25];
+
+/// Where distractors go: anywhere on the table's near half.
+const DISTRACTOR_REGION_M: [f64; 4] = [0.64, 0.95, -0.4, 0.4];
+
+/// Height of the object's bottom above the table when it is let go, m. The paper puts objects
+/// down 2 cm above the target; dropped from 2 cm, a simulated wine glass lands with a
+/// sideways kick of 1–3 cm, so clearbench lets go at 5 mm.
+const PLACE_OFFSET_M: f64 = 0.005;
+
+/// Free space the grasp approach keeps from other objects, m: half the Fetch gripper's width
+/// (its palm is 13 cm wide) and 1 cm.
+const GRIPPER_CLEARANCE_M: f64 = 0.075;
+
+/// Free space kept between objects, and around the place target for the placed object, m.
+const LAYOUT_GAP_M: f64 = 0.08;
+
+/// Upright poses for `models` (the target first, in [`PICK_REGION_M`], then distractors, in
+/// [`DISTRACTOR_REGION_M`]), drawn from `seed`: no two closer than their radii plus [`LAYOUT_GAP_M`], and distractors
+/// clear of a disc of `keep_clear_m` around `keep_clear_xy` (where the target is put down).
+fn pick_layout(
+    models: &[ObjectModel],
+    table_z: f64,
+    keep_clear_xy: [f64; 2],
+    keep_clear_m: f64,
+    seed: u64,
+) -> Vec<Isometry3<f64>> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7069_636b);
+    let mut placed: Vec<([f64; 2], f64)> = Vec::new();
+    let mut poses = Vec::new();
+    for (k, model) in models.iter().enumerate() {
+        let [x0, x1, y0, y1] = if k == 0 {
+            PICK_REGION_M
+        } else {
+            DISTRACTOR_REGION_M
+        };
+        let radius = model.size()[0].max(model.size()[1]) / 2.0;
+        let mut xy = [x0, y0];
+        // Rejection sampling; after 500 tries the last draw is used even if it overlaps.
+        for _ in 0..500 {
+            xy = [rng.random_range(x0..=x1), rng.random_range(y0..=y1)];
+            let apart = |p: [f64; 2]| ((p[0] - xy[0]).powi(2) + (p[1] - xy[1]).powi(2)).sqrt();
+            let clear = placed
+                .iter()
+                .all(|(p, r)| apart(*p) > r + radius + LAYOUT_GAP_M)
+                && (k == 0 || apart(keep_clear_xy) > keep_clear_m + radius);
+            if clear {
+                break;
+            }
+        }
+        placed.push((xy, radius));
+        let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        poses.push(Isometry3::from_parts(
+            nalgebra::Translation3::new(xy[0], xy[1], table_z + model.size()[2] / 2.0 + 0.001),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        ));
+    }
+    poses
+}
+
+/// The models of named library instances.
+fn models_of(names: &[&str]) -> Result<Vec<ObjectModel>, TaskError> {
+    names
+        .iter()
+        .map(|name| {
+            find_object(name)
+                .map(|spec| ObjectModel::new(&spec))
+                .ok_or_else(|| TaskError::Usage(format!("unknown object instance {name:?}")))
+        })
+        .collect()
+}
+
+/// Runs one pick-and-place of `instance` among `distractors`, placed by `seed`, to
+/// `place_xy` on the table, with poses from `pose_source`; fails with
+/// [`TaskError::Timeout`] past `budget_secs` of simulated time.
 pub fn pick_and_place(
     doc: &UrdfDocument,
     instance: &str,
+    distractors: &[String],
     seed: u64,
     place_xy: [f64; 2],
     pose_source: &PoseSource,
     budget_secs: f64,
 ) -> Result<PickPlaceOutcome, TaskError> {
-    let placement = ObjectPlacement {
-        instance: instance.to_owned(),
-        world_from_object: None,
-    };
-    let mut scene = Scene::new(doc, vec![placement], seed, budget_secs)?;
+    let names: Vec<&str> = std::iter::once(instance)
+        .chain(distractors.iter().map(String::as_str))
+        .collect();
+    let models = models_of(&names)?;
+    let table_z = clearbench_sim::TableSpec::default().top_z();
+    let target_radius = models[0].size()[0].max(models[0].size()[1]) / 2.0;
+    let poses = pick_layout(
+        &models,
+        table_z,
+        place_xy,
+        target_radius + LAYOUT_GAP_M,
+        seed,
+    );
+    let placements = names
+        .iter()
+        .zip(poses)
+        .map(|(name, pose)| ObjectPlacement {
+            instance: (*name).to_owned(),
+            world_from_object: Some(pose),
+        })
+        .collect();
+    let mut scene = Scene::new(doc, placements, seed, budget_secs)?;
     scene.settle(0.3)?;
+    let mut obstacles = Vec::new();
+    for (k, name) in distractors.iter().enumerate() {
+        obstacles.push(scene.estimate(name, pose_source, seed ^ (k as u64 + 1))?.0);
+    }
+    // Carry above the tallest distractor.
+    let tallest = models[1..].iter().map(|m| m.size()[2]).fold(0.0, f64::max);
     let object = scene.world.objects()[instance].clone();
     let (estimate, pose_error) = scene.estimate(instance, pose_source, seed)?;
     let failed = |scene: &Scene, failure: String, tilt_deg: f64| PickPlaceOutcome {
@@ -352,7 +474,7 @@ pub fn pick_and_place(
         place_error_m: f64::NAN,
         tilt_deg,
     };
-    let grasp = match scene.plan_grasp(&estimate, object.spec.category, &[]) {
+    let grasp = match scene.plan_grasp(&estimate, object.spec.category, &obstacles) {
         Ok(g) => g,
         Err(e) => {
             let tilt = tilt_deg(&estimate.world_from_object);
@@ -362,23 +484,48 @@ pub fn pick_and_place(
     if let Some(PickFailure { failure, tilt_deg }) = scene.pick(instance, &grasp)? {
         return Ok(failed(&scene, failure, tilt_deg));
     }
+    // Look at the object in the hand again before carrying it: it may have shifted between
+    // the fingers.
+    let mut grasp = grasp;
+    let look_in_hand = |world: &mut SimWorld, grasp: &mut GraspPlan, k: u64| {
+        let (in_hand, _) = estimate_in(world, instance, pose_source, seed ^ (0x1a_4d + k))?;
+        let world_from_gripper = world.link_pose(GRIPPER_LINK)?;
+        grasp.gripper_from_object = world_from_gripper.inverse() * in_hand.world_from_object;
+        Ok::<(), TaskError>(())
+    };
+    look_in_hand(&mut scene.world, &mut grasp, 0)?;
 
     // Place upright at the target, release, retreat.
     let (world, controller) = (&mut scene.world, &mut scene.controller);
     let limits = MoveLimits::default();
-    let table_z = scene.table_z;
     let target = Point3::new(place_xy[0], place_xy[1], table_z);
-    let place = plan_place(&grasp, object.size(), &target, 0.02, 0.10);
-    controller.follow(
-        world,
-        &CartesianMove::new(grasp.lift, place.pre_place, &limits)?,
-        0.2,
-    )?;
+    let place = plan_place(&grasp, object.size(), &target, PLACE_OFFSET_M, 0.10);
+    // Carry with the object's bottom clear of the tallest distractor.
+    let lifted_bottom = grasp.lift.translation.z - grasp.grasp.translation.z;
+    let raise = (tallest + LAYOUT_GAP_M - lifted_bottom).max(0.0);
+    let carry_z = grasp.lift.translation.z + raise;
+    let high = |pose: &Isometry3<f64>| {
+        nalgebra::Translation3::new(0.0, 0.0, (carry_z - pose.translation.z).max(0.0)) * pose
+    };
+    let (lift_high, pre_place_high) = (high(&grasp.lift), high(&place.pre_place));
+    for (from, to) in [
+        (grasp.lift, lift_high),
+        (lift_high, pre_place_high),
+        (pre_place_high, place.pre_place),
+    ] {
+        if (to.translation.vector - from.translation.vector).norm() > 1e-6 {
+            controller.follow(world, &CartesianMove::new(from, to, &limits)?, 0.0)?;
+        }
+    }
+    controller.follow(world, &hold(place.pre_place, 0.2)?, 0.0)?;
     controller.follow(
         world,
         &CartesianMove::new(place.pre_place, place.place, &limits)?,
         0.3,
     )?;
+    // Ease the squeeze before opening, so that the fingers let go of the object gently.
+    controller.hold_grip(GripHold::light());
+    controller.follow(world, &hold(place.place, 0.3)?, 0.0)?;
     controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
     controller.follow(world, &hold(place.place, 0.8)?, 0.0)?;
     controller.follow(

@@ -31,7 +31,7 @@ pub use bench::{
     parse_shard, results_table,
 };
 pub use chart::{ChartBin, ChartData, FONT_CANDIDATES, chart_data, draw_chart};
-pub use control::{ArmController, CONTROL_RATE_HZ};
+pub use control::{ArmController, CONTROL_RATE_HZ, GripHold};
 pub use dataset_cmd::{
     DatasetOptions, DatasetReport, frame_to_image, generate_dataset, render_dataset_image,
 };
