@@ -320,11 +320,12 @@ impl crate::motion::Motion for PourTilt {
 }
 
 /// Share of the bowl's radius by which the lip stops short of the bowl's centre: the water
-/// leaves the lip moving outwards.
-const POUR_LEAD: f64 = 0.2;
+/// leaves the lip moving outwards (in simulation, 0.2 spilled half of it over the far rim of
+/// a 10.5 cm bowl).
+const POUR_LEAD: f64 = 0.5;
 
 /// Pours from the cup held as in `grasp` into `bowl`. The cup comes upright with its lip (the
-/// rim point facing the bowl) over the bowl, a little short of its centre, and its bottom
+/// rim point facing the bowl) over the bowl, half-way between its centre and its rim, and its bottom
 /// `clearance_m` above the bowl's rim; it then turns by `tilt_rad` about the lip, which sinks
 /// as the cup turns until it is `clearance_m` above the rim once the cup is horizontal. The
 /// tilt axis is horizontal and orthogonal to the line from `cup_from` (where the cup comes
@@ -502,10 +503,10 @@ mod tests {
         let mouth = tilted.rotation * Vector3::z();
         assert!(mouth.y < 0.0, "{mouth:?}");
         // The lip (the rim point facing the bowl) keeps its place over the bowl, short of the
-        // centre by a fifth of the bowl's radius, and sinks to 3 cm above the rim.
+        // centre by half the bowl's radius, and sinks to 3 cm above the rim.
         let towards = Vector3::new(0.05, -0.3, 0.0).normalize();
         let lip_in_object = upright.rotation.inverse() * (towards * 0.035) + Vector3::z() * 0.06;
-        let expected_xy = Vector3::new(0.75, -0.1, 0.0) - towards * (0.2 * 0.075);
+        let expected_xy = Vector3::new(0.75, -0.1, 0.0) - towards * (0.5 * 0.075);
         for k in 0..=9 {
             let theta = tilt * k as f64 / 9.0;
             let object = pour.gripper_at(theta) * grasp.gripper_from_object;

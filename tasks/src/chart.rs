@@ -1,5 +1,10 @@
 //! `clearbench bench chart`: success rates against pose-estimate error, from the
 //! `results.json` of `noisy-oracle` runs, as a PNG.
+//!
+//! Each panel holds the other error fixed: the translation panel counts episodes whose axis
+//! was estimated within [`OTHER_ROTATION_DEG`], the rotation panel those within
+//! [`OTHER_TRANSLATION_M`] of the true position. Sweep one noise at a time (as the README's
+//! commands do) to fill both.
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +21,12 @@ pub const FONT_CANDIDATES: [&str; 5] = [
     "/System/Library/Fonts/Supplemental/Arial.ttf",
     "C:\\Windows\\Fonts\\arial.ttf",
 ];
+
+/// Largest rotation error of an episode in the translation panel, degrees.
+pub const OTHER_ROTATION_DEG: f64 = 1.0;
+
+/// Largest translation error of an episode in the rotation panel, m.
+pub const OTHER_TRANSLATION_M: f64 = 0.002;
 
 /// Translation-error bins, cm (upper edges; the last is open).
 const TRANSLATION_BINS_CM: [f64; 6] = [1.0, 2.0, 3.0, 4.0, 6.0, f64::INFINITY];
@@ -40,7 +51,7 @@ pub struct ChartBin {
 pub struct ChartData {
     /// `place` or `pour`.
     pub stage: String,
-    /// Episodes pooled from all inputs.
+    /// Episodes read from all inputs.
     pub episodes: usize,
     /// Bins by translation error, cm.
     pub by_translation_cm: Vec<ChartBin>,
@@ -48,16 +59,17 @@ pub struct ChartData {
     pub by_rotation_deg: Vec<ChartBin>,
 }
 
-fn bins(
-    episodes: &[EpisodeResult],
+fn bins<'a>(
+    episodes: impl Iterator<Item = &'a EpisodeResult>,
     edges: &[f64],
     error: impl Fn(&EpisodeResult) -> f64,
 ) -> Vec<ChartBin> {
+    let episodes: Vec<&EpisodeResult> = episodes.collect();
     let mut low = 0.0;
     edges
         .iter()
         .map(|&high| {
-            let of: Vec<&EpisodeResult> = episodes
+            let of: Vec<&&EpisodeResult> = episodes
                 .iter()
                 .filter(|e| (low..high).contains(&error(e)))
                 .collect();
@@ -116,10 +128,20 @@ pub fn chart_data(inputs: &[PathBuf]) -> Result<ChartData, TaskError> {
     Ok(ChartData {
         stage: stage.unwrap_or_default(),
         episodes: episodes.len(),
-        by_translation_cm: bins(&episodes, &TRANSLATION_BINS_CM, |e| {
-            e.pose_error.translation_m * 100.0
-        }),
-        by_rotation_deg: bins(&episodes, &ROTATION_BINS_DEG, |e| e.pose_error.rotation_deg),
+        by_translation_cm: bins(
+            episodes
+                .iter()
+                .filter(|e| e.pose_error.rotation_deg < OTHER_ROTATION_DEG),
+            &TRANSLATION_BINS_CM,
+            |e| e.pose_error.translation_m * 100.0,
+        ),
+        by_rotation_deg: bins(
+            episodes
+                .iter()
+                .filter(|e| e.pose_error.translation_m < OTHER_TRANSLATION_M),
+            &ROTATION_BINS_DEG,
+            |e| e.pose_error.rotation_deg,
+        ),
     })
 }
 
@@ -165,16 +187,28 @@ pub fn draw_chart(data: &ChartData, font: Option<&Path>, out: &Path) -> Result<(
         root.fill(&WHITE).map_err(|e| failed(&e))?;
         let (left, right) = root.split_horizontally(700);
         let stage = &data.stage;
-        for (area, bins, unit, title) in [
-            (&left, &data.by_translation_cm, "cm", "translation error"),
+        let held = [
+            format!("rotation error < {OTHER_ROTATION_DEG}°"),
+            format!("translation error < {} mm", OTHER_TRANSLATION_M * 1000.0),
+        ];
+        let panels = [
+            (
+                &left,
+                &data.by_translation_cm,
+                "cm",
+                "translation error",
+                &held[0],
+            ),
             (
                 &right,
                 &data.by_rotation_deg,
                 "°",
-                "rotation error of the symmetry axis",
+                "axis rotation error",
+                &held[1],
             ),
-        ] {
-            panel(area, bins, unit, title, stage, data.episodes).map_err(|e| failed(&e))?;
+        ];
+        for (area, bins, unit, title, held) in panels {
+            panel(area, bins, unit, title, held, stage).map_err(|e| failed(&e))?;
         }
         root.present().map_err(|e| failed(&e))?;
     }
@@ -188,9 +222,10 @@ fn panel(
     bins: &[ChartBin],
     unit: &str,
     title: &str,
+    held: &str,
     stage: &str,
-    episodes: usize,
 ) -> DrawResult<()> {
+    let episodes: usize = bins.iter().map(|b| b.pick.attempts).sum();
     let n = bins.len();
     let label = |k: usize| {
         let [low, high] = bins[k].range;
@@ -202,7 +237,7 @@ fn panel(
     };
     let mut chart = ChartBuilder::on(area)
         .caption(
-            format!("Success vs {title} ({episodes} episodes)"),
+            format!("Success vs {title} ({episodes} episodes, {held})"),
             ("sans-serif", 20),
         )
         .margin(16)
@@ -282,4 +317,73 @@ fn panel(
         .label_font(("sans-serif", 15))
         .draw()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PoseError;
+    use clearbench_sim::objects::Category;
+
+    fn episode(index: usize, t_m: f64, r_deg: f64, pick: bool, place: bool) -> EpisodeResult {
+        EpisodeResult {
+            index,
+            seed: index as u64,
+            category: Category::WaterCup,
+            instance: "water_cup_10".into(),
+            bowl: None,
+            distractors: vec![],
+            pick_success: pick,
+            place_success: Some(place),
+            pour_success: None,
+            pour_fraction: None,
+            pose_error: PoseError {
+                translation_m: t_m,
+                rotation_deg: r_deg,
+                scale_rel: 0.0,
+            },
+            failure: None,
+            wall_secs: 1.0,
+            sim_secs: 10.0,
+        }
+    }
+
+    #[test]
+    fn episodes_are_binned_with_the_other_error_held() -> Result<(), TaskError> {
+        let dir = std::env::temp_dir().join(format!("clearbench-chart-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).map_err(|e| TaskError::Usage(e.to_string()))?;
+        let episodes = vec![
+            // Translation sweep: 0.5 cm (picked, placed), 1.5 cm (picked), 1.8 cm (neither).
+            episode(0, 0.005, 0.0, true, true),
+            episode(1, 0.015, 0.0, true, false),
+            episode(2, 0.018, 0.0, false, false),
+            // Rotation sweep: 3° (picked, placed); and one with both errors, in neither panel.
+            episode(3, 0.0, 3.0, true, true),
+            episode(4, 0.015, 3.0, true, true),
+        ];
+        let doc = serde_json::json!({"task": "pick-place", "episodes": episodes});
+        let path = dir.join("results.json");
+        std::fs::write(&path, doc.to_string()).map_err(|e| TaskError::Usage(e.to_string()))?;
+        let data = chart_data(std::slice::from_ref(&dir))?;
+        assert_eq!((data.episodes, data.stage.as_str()), (5, "place"));
+        let t = &data.by_translation_cm;
+        assert_eq!((t[0].pick.attempts, t[0].stage.successes), (1, 1), "{t:?}");
+        assert_eq!((t[1].pick.attempts, t[1].pick.successes), (2, 1), "{t:?}");
+        assert_eq!(t[1].stage.successes, 0);
+        let r = &data.by_rotation_deg;
+        assert_eq!((r[0].pick.attempts, r[1].pick.attempts), (0, 1), "{r:?}");
+        // Drawing needs a TrueType font; without one the error says so.
+        let png = dir.join("chart.png");
+        match draw_chart(&data, None, &png) {
+            Ok(()) => assert!(png.metadata().map(|m| m.len() > 1000).unwrap_or(false)),
+            Err(e) => assert!(e.to_string().contains("no font found"), "{e}"),
+        }
+        // A pour run cannot be charted with a pick-and-place run.
+        let pour = dir.join("pour.json");
+        let doc = serde_json::json!({"task": "pour", "episodes": []});
+        std::fs::write(&pour, doc.to_string()).map_err(|e| TaskError::Usage(e.to_string()))?;
+        assert!(chart_data(&[path, pour]).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+        Ok(())
+    }
 }

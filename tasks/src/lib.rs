@@ -3,7 +3,7 @@
 //! - [`urdf_report`]: the tree and link poses of a URDF (`clearbench urdf`).
 //! - [`objects_table`], [`export_meshes`]: the transparent object library (`clearbench objects`).
 //! - [`render_scene`], [`write_frame`]: one RGB-D frame of a seeded scene (`clearbench render`).
-//! - [`bench`]: the pick-and-place and pouring benchmarks (`clearbench bench pick-place|pour`);
+//! - [`bench()`]: the pick-and-place and pouring benchmarks (`clearbench bench pick-place|pour`);
 //!   [`chart_data`] and [`draw_chart`] chart success against pose error (`bench chart`).
 //! - [`generate_dataset`]: RGB-D training and test images for the perception models
 //!   (`clearbench dataset`).
