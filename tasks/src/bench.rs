@@ -156,8 +156,9 @@ impl Rate {
     }
 }
 
-/// splitmix64 of a seed and an index: independent, reproducible episode seeds.
-fn episode_seed(seed: u64, index: usize) -> u64 {
+/// splitmix64 of a seed and an index: independent, reproducible seeds of episodes and
+/// dataset images.
+pub(crate) fn episode_seed(seed: u64, index: usize) -> u64 {
     let mut z = seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);

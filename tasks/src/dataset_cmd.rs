@@ -68,14 +68,6 @@ const AZIMUTH_DEG: std::ops::Range<f64> = -40.0..40.0;
 /// Camera roll about its optical axis, degrees.
 const ROLL_DEG: std::ops::Range<f64> = -4.0..4.0;
 
-/// splitmix64 of a seed and an index: the seed of image `index`.
-pub(crate) fn mix_seed(seed: u64, index: usize) -> u64 {
-    let mut z = seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 /// The optical frame (z forward, x right, y down) at `eye` looking at `target`, rolled by
 /// `roll` rad about its axis.
 fn look_at(eye: &Point3<f64>, target: &Point3<f64>, roll: f64) -> Isometry3<f64> {
@@ -98,7 +90,7 @@ pub fn render_dataset_image(
     profile: DepthProfile,
     camera: &CameraSpec,
 ) -> Result<(Frame, u64), TaskError> {
-    let image_seed = mix_seed(seed, index);
+    let image_seed = crate::bench::episode_seed(seed, index);
     let mut rng = ChaCha8Rng::seed_from_u64(image_seed);
     let mut candidates: Vec<_> = library().into_iter().filter(|o| o.split == split).collect();
     let count = rng.random_range(1..=4usize).min(candidates.len());

@@ -612,13 +612,10 @@ pub fn pour(
     pose_source: &PoseSource,
     budget_secs: f64,
 ) -> Result<PourOutcome, TaskError> {
-    let models = [cup, bowl].map(|name| {
-        find_object(name)
-            .map(|spec| ObjectModel::new(&spec))
-            .ok_or_else(|| TaskError::Usage(format!("unknown object instance {name:?}")))
-    });
-    let [cup_model, bowl_model] = models;
-    let (cup_model, bowl_model) = (cup_model?, bowl_model?);
+    let mut models = models_of(&[cup, bowl])?.into_iter();
+    let (Some(cup_model), Some(bowl_model)) = (models.next(), models.next()) else {
+        unreachable!("models_of returns one model per name")
+    };
     let table_z = clearbench_sim::TableSpec::default().top_z();
     let poses = pour_layout(&cup_model, &bowl_model, table_z, seed);
     let placements = [cup, bowl]
