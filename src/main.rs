@@ -6,12 +6,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use clearbench_perception::training::{RunPaths, TrainEnd};
+use clearbench_perception::{TrainOptions, TrainTarget};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{
     BenchOptions, BenchTask, PoseSource, RenderOptions, SimulateOptions, bench, default_fetch_urdf,
-    demo_reach, export_meshes, merge_results, objects_table, parse_joint_values, parse_shard,
-    render_scene, results_table, simulate, urdf_report, write_frame,
+    default_stage1_weights, demo_reach, eval_depth, evaluation_json, evaluation_table,
+    export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, render_scene,
+    results_table, simulate, train_stage1, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -33,6 +36,26 @@ impl From<SplitArg> for Split {
         match split {
             SplitArg::Train => Split::Train,
             SplitArg::Test => Split::Test,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum TrainArg {
+    /// Depth completion F_D with L_d.
+    Depth,
+    /// Surface normals F_SN on true depth with L_s.
+    Normals,
+    /// Both together from the separate pair, with L_d + L_s + L_con.
+    Consistency,
+}
+
+impl From<TrainArg> for TrainTarget {
+    fn from(arg: TrainArg) -> Self {
+        match arg {
+            TrainArg::Depth => TrainTarget::Depth,
+            TrainArg::Normals => TrainTarget::Normals,
+            TrainArg::Consistency => TrainTarget::Consistency,
         }
     }
 }
@@ -208,6 +231,55 @@ enum Command {
         /// Depth sensor profile: l515 or ideal.
         #[arg(long, default_value = "l515")]
         profile: String,
+    },
+    /// Train TransNet's stage 1: depth completion, surface normals, then both with
+    /// cross-task consistency.
+    Train {
+        /// What to train.
+        #[arg(value_enum)]
+        target: TrainArg,
+        /// Training dataset (from `clearbench dataset --split train`).
+        #[arg(long, default_value = "out/dataset")]
+        data: PathBuf,
+        /// Optimizer steps.
+        #[arg(long, default_value_t = 3000)]
+        steps: usize,
+        /// Output folder of the weights (NAME.bpk), their config (NAME.json), the run's
+        /// options (NAME.train.json) and its checkpoint.
+        #[arg(long, default_value = "out/weights")]
+        out: PathBuf,
+        /// consistency: folder with the separately trained depth.* and normals.* (default:
+        /// --out).
+        #[arg(long)]
+        init: Option<PathBuf>,
+        /// Continue from the checkpoint in --out.
+        #[arg(long)]
+        resume: bool,
+        /// Seed of the initial weights and the batches.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Patches per step.
+        #[arg(long, default_value_t = 8)]
+        batch: usize,
+        /// AdamW learning rate at the start (cosine decay to a tenth of it).
+        #[arg(long, default_value_t = 1e-3)]
+        lr: f64,
+        /// Steps between checkpoints.
+        #[arg(long, default_value_t = 250)]
+        checkpoint_every: usize,
+    },
+    /// Score stage 1 on a test dataset: the paper's Table 4 (depth and normal accuracy on the
+    /// transparent pixels), with and without consistency, beside the raw sensor.
+    EvalDepth {
+        /// Test dataset (from `clearbench dataset --split test`).
+        #[arg(long, default_value = "out/dataset-test")]
+        data: PathBuf,
+        /// Folder of the stage-1 weights (default: the shipped assets/weights/stage1).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
@@ -406,6 +478,58 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 report.visible_objects,
                 out.display()
             );
+        }
+        Command::Train {
+            target,
+            data,
+            steps,
+            out,
+            init,
+            resume,
+            seed,
+            batch,
+            lr,
+            checkpoint_every,
+        } => {
+            let options = TrainOptions {
+                steps,
+                batch_size: batch,
+                learning_rate: lr,
+                final_learning_rate: lr / 10.0,
+                seed,
+                checkpoint_every,
+                ..TrainOptions::new(target.into())
+            };
+            let paths = RunPaths {
+                init: init.unwrap_or_else(|| out.clone()),
+                out,
+                resume,
+            };
+            let (end, samples, secs) = train_stage1(&data, &options, &paths)?;
+            if let TrainEnd::Finished {
+                weights,
+                parameters,
+            } = end
+            {
+                println!(
+                    "trained {} ({parameters} parameters) on {samples} patches in {secs:.0} s: {}",
+                    options.target.name(),
+                    weights.weights().display()
+                );
+            }
+        }
+        Command::EvalDepth {
+            data,
+            weights,
+            json,
+        } => {
+            let weights = weights.unwrap_or_else(default_stage1_weights);
+            let (evaluation, images) = eval_depth(&data, &weights)?;
+            if json {
+                println!("{:#}", evaluation_json(&evaluation, images));
+            } else {
+                print!("{}", evaluation_table(&evaluation, images));
+            }
         }
         Command::Render {
             seed,

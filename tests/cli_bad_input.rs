@@ -233,3 +233,25 @@ fn bench_writes_the_table_and_results_json() {
     }
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn bad_stage1_input_names_the_file_or_flag() {
+    let missing = std::env::temp_dir().join("clearbench-no-such-weights");
+    let missing = missing.display().to_string();
+    assert_one_line_error(&["eval-depth", "--weights", &missing], "consistency.json");
+    // Weights that are not burnpack, beside a valid config.
+    let dir = std::env::temp_dir().join(format!("clearbench-bad-weights-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).ok();
+    let shipped = repo().join("assets/weights/stage1/consistency.json");
+    std::fs::copy(&shipped, dir.join("consistency.json")).ok();
+    std::fs::write(dir.join("consistency.bpk"), b"truncated").ok();
+    let d = dir.display().to_string();
+    assert_one_line_error(&["eval-depth", "--weights", &d], "consistency.bpk");
+    // No dataset where --data points.
+    assert_one_line_error(
+        &["train", "depth", "--data", &missing],
+        "clearbench-no-such-weights",
+    );
+    assert_one_line_error(&["train", "depth", "--steps", "0", "--data", &d], "--steps");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,17 +1,30 @@
 //! TransNet perception for clearbench: segmentation, depth completion and surface normals,
 //! the generalized point cloud, the Pointformer and the pose and scale decoders.
 //!
-//! So far: the on-disk RGB-D [`dataset`] format the models train on, the object [`patch`]es
-//! of the paper's first stage (RGB, raw depth, ray direction, ground truth) and the depth and
-//! normal [`metrics`] of its Table 4. The models come with the TransNet issues. Like `clearbench-robot`, this crate never depends on
-//! the simulator: it would run on a real Fetch.
+//! Stage 1 so far, in pipeline order:
+//! - [`dataset`]: the on-disk RGB-D format the models train on;
+//! - [`patch`]: each object's patch (RGB, raw depth, ray direction of equation 1, truth);
+//! - [`nets`] and [`stage1`]: depth completion `F_D` and normal estimation `F_SN` in Burn,
+//!   their inputs and weights files;
+//! - [`losses`] and [`training`]: `L_d`, `L_s`, `L_con` and the three training runs;
+//! - [`metrics`] and [`evaluation`]: the depth and normal accuracy of the paper's Table 4.
+//!
+//! Like `clearbench-robot`, this crate never depends on the simulator: it would run on a real
+//! Fetch.
 
 pub mod dataset;
 mod error;
+pub mod evaluation;
+pub mod losses;
 pub mod metrics;
+pub mod nets;
 pub mod patch;
+pub mod stage1;
+pub mod training;
 
 pub use dataset::{CATEGORY_NAMES, DatasetInfo, ObjectAnnotation, Pose, RgbdImage};
 pub use error::PerceptionError;
 pub use metrics::{DepthAccumulator, DepthMetrics, NormalAccumulator, NormalMetrics};
 pub use patch::{PATCH_MARGIN, PATCH_SIZE, Patch, PatchBox, ray_direction};
+pub use stage1::{PatchEstimate, Stage1, Stage1Config, Stage1Input, Stage1Model, WeightsPath};
+pub use training::{Sample, TrainOptions, TrainTarget};

@@ -7,14 +7,16 @@
 //! nearest neighbour: depth and masks must not blend valid with invalid values. The ray
 //! direction is computed at each patch pixel's exact position in the image.
 //!
-//! [`PATCH_SIZE`] is 64: a 64 × 64 patch keeps a cup 1 m away (about 60 × 100 px in a 640 × 480
-//! L515 frame) at close to its full resolution while a 3-level encoder–decoder still trains at
-//! about 90 ms per batch of 8 on the 2-core development machine.
+//! [`PATCH_SIZE`] is 32, chosen for the CPU: at 32 × 32 both stage-1 networks run on one patch
+//! in about 10 ms and train at 0.1–0.2 s per batch of 8 on the 2-core development machine; at
+//! 64 × 64 they took 4× as long (55 ms per patch, beyond the 15 ms budget). A cup 1 m away
+//! (about 60 × 100 px in a 640 × 480 L515 frame) is seen at a third of its resolution, which
+//! still leaves some 500 object pixels per patch for the generalized point cloud.
 
 use crate::{PerceptionError, RgbdImage};
 
 /// Default patch side, px.
-pub const PATCH_SIZE: usize = 64;
+pub const PATCH_SIZE: usize = 32;
 
 /// Side of the square crop relative to the longer side of the object's box.
 pub const PATCH_MARGIN: f64 = 1.15;

@@ -1,5 +1,6 @@
 //! The tasks crate's error type: every user-facing failure, one line each.
 
+use clearbench_perception::PerceptionError;
 use clearbench_robot::RobotError;
 use clearbench_sim::SimError;
 
@@ -9,6 +10,9 @@ pub enum TaskError {
     /// From the robot crate.
     #[error(transparent)]
     Robot(#[from] RobotError),
+    /// From perception: datasets, weights, patches.
+    #[error(transparent)]
+    Perception(#[from] PerceptionError),
     /// From the simulator.
     #[error(transparent)]
     Sim(#[from] SimError),

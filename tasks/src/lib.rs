@@ -7,6 +7,8 @@
 //!   [`chart_data`] and [`draw_chart`] chart success against pose error (`bench chart`).
 //! - [`generate_dataset`]: RGB-D training and test images for the perception models
 //!   (`clearbench dataset`).
+//! - [`train_stage1`], [`eval_depth`]: TransNet's stage 1 (depth completion and surface
+//!   normals) trained and scored on those datasets (`clearbench train`, `clearbench eval-depth`).
 //! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
 //! - [`ArmController`]: the IK driving the simulated Fetch's motors at [`CONTROL_RATE_HZ`];
 //!   `clearbench demo reach` moves the gripper through targets with it.
@@ -24,6 +26,7 @@ mod error;
 mod objects_info;
 mod render_cmd;
 mod simulate;
+mod stage1_cmd;
 mod urdf_info;
 
 pub use bench::{
@@ -46,4 +49,8 @@ pub use render_cmd::{
     HEAD_TILT_RAD, RenderOptions, frame_meta, instance_colour, render_scene, write_frame,
 };
 pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
+pub use stage1_cmd::{
+    default_stage1_weights, eval_depth, evaluation_json, evaluation_table, read_samples,
+    train_stage1,
+};
 pub use urdf_info::{UrdfReport, parse_joint_values, urdf_report};

@@ -1,0 +1,192 @@
+//! `clearbench train depth|normals|consistency` and `clearbench eval-depth`: stage 1 of
+//! TransNet trained and scored on datasets that `clearbench dataset` renders.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::tensor::Device;
+use clearbench_perception::evaluation::{Stage1Evaluation, evaluate};
+use clearbench_perception::stage1::{load_consistency, load_separate};
+use clearbench_perception::training::{LoadedSamples, RunPaths, TrainEnd, load_samples, train};
+use clearbench_perception::{DepthMetrics, NormalMetrics, PATCH_SIZE, TrainOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{Value, json};
+
+use crate::TaskError;
+
+/// The shipped stage-1 weights.
+pub fn default_stage1_weights() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage1")
+}
+
+fn bar(len: usize, template: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// Reads the patches of every object of the dataset at `dir`, with a progress bar.
+pub fn read_samples(dir: &Path) -> Result<LoadedSamples, TaskError> {
+    let info = clearbench_perception::DatasetInfo::read(dir)?;
+    let progress = bar(
+        info.images,
+        "reading {bar:30} {pos}/{len} images  {elapsed} elapsed, eta {eta}",
+    );
+    let loaded = load_samples(dir, PATCH_SIZE, &|| progress.inc(1))?;
+    progress.finish_and_clear();
+    if loaded.samples.is_empty() {
+        return Err(TaskError::Usage(format!(
+            "{}: no object of the dataset has a usable patch",
+            dir.display()
+        )));
+    }
+    Ok(loaded)
+}
+
+/// Trains what `options.target` names on the dataset at `data`, with a progress display
+/// (loss, steps/s, ETA).
+pub fn train_stage1(
+    data: &Path,
+    options: &TrainOptions,
+    paths: &RunPaths,
+) -> Result<(TrainEnd, usize, f64), TaskError> {
+    if options.steps == 0 || options.batch_size == 0 {
+        return Err(TaskError::Usage(
+            "--steps and --batch must be at least 1".into(),
+        ));
+    }
+    if !(options.learning_rate.is_finite() && options.learning_rate > 0.0) {
+        return Err(TaskError::Usage(format!(
+            "--lr {}: expected a positive number",
+            options.learning_rate
+        )));
+    }
+    let loaded = read_samples(data)?;
+    let progress = bar(
+        options.steps,
+        "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  loss {msg}",
+    );
+    let started = Instant::now();
+    // Without a terminal (a batch job's log), a line every 5 %.
+    let log_every = (!std::io::stderr().is_terminal()).then_some((options.steps / 20).max(1));
+    let mut first = true;
+    let mut smoothed = 0.0f32;
+    let outcome = train(&loaded.samples, options, paths, &mut |report| {
+        if first {
+            progress.set_position(report.step as u64 - 1);
+            progress.reset_eta();
+            smoothed = report.loss;
+            first = false;
+        }
+        smoothed = 0.95 * smoothed + 0.05 * report.loss;
+        progress.set_message(format!("{smoothed:.5}"));
+        progress.set_position(report.step as u64);
+        if log_every.is_some_and(|k| report.step % k == 0) {
+            eprintln!(
+                "step {}/{}  loss {smoothed:.5}  {:.1} steps/s  {:.0} s",
+                report.step,
+                report.steps,
+                progress.per_sec(),
+                started.elapsed().as_secs_f64()
+            );
+        }
+        std::ops::ControlFlow::Continue(())
+    })?;
+    progress.finish_and_clear();
+    Ok((
+        outcome,
+        loaded.samples.len(),
+        started.elapsed().as_secs_f64(),
+    ))
+}
+
+/// Table 4 for the weights in `weights` on the dataset at `data`.
+pub fn eval_depth(data: &Path, weights: &Path) -> Result<(Stage1Evaluation, usize), TaskError> {
+    let device = Device::flex();
+    let with = load_consistency(weights, &device)?;
+    let without = load_separate(weights, &device)?;
+    let loaded = read_samples(data)?;
+    if loaded.info.split != "test" {
+        eprintln!(
+            "warning: {} is the {} split; Table 4 is measured on the test split",
+            data.display(),
+            loaded.info.split
+        );
+    }
+    let progress = bar(
+        2 * loaded.samples.len(),
+        "scoring {bar:30} {pos}/{len} patches  eta {eta}",
+    );
+    let evaluation = evaluate(&with, &without, &loaded.samples, &device, &|n| {
+        progress.inc(n as u64)
+    })?;
+    progress.finish_and_clear();
+    Ok((evaluation, loaded.info.images))
+}
+
+fn depth_json(m: &DepthMetrics) -> Value {
+    json!({
+        "rmse": m.rmse, "rel": m.rel, "mae": m.mae,
+        "delta_1.05": m.delta_105, "delta_1.10": m.delta_110, "delta_1.25": m.delta_125,
+    })
+}
+
+fn normal_json(m: &NormalMetrics) -> Value {
+    json!({
+        "rmse": m.rmse, "mae": m.mae, "mean_deg": m.mean_deg,
+        "within_11.25": m.within_1125, "within_22.5": m.within_225, "within_30": m.within_30,
+    })
+}
+
+/// The `--json` form of Table 4.
+pub fn evaluation_json(e: &Stage1Evaluation, images: usize) -> Value {
+    json!({
+        "images": images,
+        "patches": e.patches,
+        "pixels": e.depth_with_consistency.pixels,
+        "depth": {
+            "with_consistency": depth_json(&e.depth_with_consistency),
+            "without_consistency": depth_json(&e.depth_without_consistency),
+            "raw_sensor": depth_json(&e.depth_raw_sensor),
+        },
+        "normals": {
+            "with_consistency": normal_json(&e.normals_with_consistency),
+            "without_consistency": normal_json(&e.normals_without_consistency),
+        },
+    })
+}
+
+/// Table 4 as the paper lays it out.
+pub fn evaluation_table(e: &Stage1Evaluation, images: usize) -> String {
+    let mut s = format!(
+        "Stage 1 on {images} test images: {} object patches, {} transparent pixels\n\n",
+        e.patches, e.depth_with_consistency.pixels
+    );
+    s += "| Depth | RMSE (m) | REL | MAE (m) | δ1.05 (%) | δ1.10 (%) | δ1.25 (%) |\n";
+    s += "| --- | --- | --- | --- | --- | --- | --- |\n";
+    for (name, m) in [
+        ("raw sensor", &e.depth_raw_sensor),
+        ("w/o consistency", &e.depth_without_consistency),
+        ("w consistency", &e.depth_with_consistency),
+    ] {
+        s += &format!(
+            "| {name} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {:.2} |\n",
+            m.rmse, m.rel, m.mae, m.delta_105, m.delta_110, m.delta_125
+        );
+    }
+    s += "\n| Normals | RMSE | MAE | mean (°) | < 11.25° (%) | < 22.5° (%) | < 30° (%) |\n";
+    s += "| --- | --- | --- | --- | --- | --- | --- |\n";
+    for (name, m) in [
+        ("w/o consistency", &e.normals_without_consistency),
+        ("w consistency", &e.normals_with_consistency),
+    ] {
+        s += &format!(
+            "| {name} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            m.rmse, m.mae, m.mean_deg, m.within_1125, m.within_225, m.within_30
+        );
+    }
+    s
+}

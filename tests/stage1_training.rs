@@ -1,0 +1,181 @@
+//! Stage 1 trains: on a tiny rendered dataset the depth and normal losses fall, the
+//! consistency run starts from the separate pair, a stopped run resumes to the very weights
+//! of an uninterrupted one, and the trained weights score finite Table 4 metrics.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use burn::tensor::Device;
+use clearbench_perception::evaluation::evaluate;
+use clearbench_perception::nets::DepthNetConfig;
+use clearbench_perception::stage1::to_vec;
+use clearbench_perception::stage1::{load_consistency, load_separate};
+use clearbench_perception::training::{RunPaths, TrainEnd, batch, load_samples, train};
+use clearbench_perception::{PATCH_SIZE, Sample, TrainOptions, TrainTarget, WeightsPath};
+use clearbench_sim::objects::Split;
+use clearbench_sim::render::{CameraSpec, DepthProfile};
+use clearbench_tasks::{DatasetOptions, generate_dataset};
+
+type TestResult = Result<(), Box<dyn std::error::Error>>;
+
+/// One training at a time: two runs sharing the process's thread pool split some reductions
+/// differently, and the resume test compares results bit for bit.
+static ONE_RUN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("clearbench-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    dir
+}
+
+fn samples(dir: &Path) -> Result<Vec<Sample>, Box<dyn std::error::Error>> {
+    generate_dataset(&DatasetOptions {
+        out: dir.to_owned(),
+        images: 4,
+        split: Split::Train,
+        seed: 5,
+        jobs: 2,
+        profile: DepthProfile::L515,
+        camera: CameraSpec::default(),
+    })?;
+    let loaded = load_samples(dir, PATCH_SIZE, &|| {})?;
+    assert!(
+        loaded.samples.len() >= 4,
+        "{} samples",
+        loaded.samples.len()
+    );
+    Ok(loaded.samples)
+}
+
+fn options(target: TrainTarget, steps: usize) -> TrainOptions {
+    TrainOptions {
+        steps,
+        batch_size: 4,
+        learning_rate: 3e-3,
+        final_learning_rate: 3e-3,
+        checkpoint_every: 1000,
+        seed: 3,
+        ..TrainOptions::new(target)
+    }
+}
+
+/// Runs to the end, returning every step's loss.
+fn losses(
+    samples: &[Sample],
+    options: &TrainOptions,
+    out: &Path,
+) -> Result<Vec<f32>, Box<dyn std::error::Error>> {
+    let mut losses = Vec::new();
+    let paths = RunPaths {
+        out: out.to_owned(),
+        init: out.to_owned(),
+        resume: false,
+    };
+    let end = train(samples, options, &paths, &mut |r| {
+        losses.push(r.loss);
+        ControlFlow::Continue(())
+    })?;
+    assert!(matches!(end, TrainEnd::Finished { .. }), "{end:?}");
+    Ok(losses)
+}
+
+fn mean(x: &[f32]) -> f32 {
+    x.iter().sum::<f32>() / x.len() as f32
+}
+
+#[test]
+fn losses_fall_consistency_starts_from_the_pair_and_the_weights_score() -> TestResult {
+    let _one = ONE_RUN.lock().unwrap_or_else(|e| e.into_inner());
+    let data = temp("stage1-data");
+    let out = temp("stage1-weights");
+    let samples = samples(&data)?;
+    for target in [TrainTarget::Depth, TrainTarget::Normals] {
+        let l = losses(&samples, &options(target, 40), &out)?;
+        let (first, last) = (mean(&l[..8]), mean(&l[l.len() - 8..]));
+        assert!(last < 0.7 * first, "{target:?}: loss {first} → {last}");
+    }
+    let l = losses(&samples, &options(TrainTarget::Consistency, 6), &out)?;
+    assert!(l.iter().all(|x| x.is_finite()));
+    for name in ["depth", "normals", "consistency"] {
+        assert!(out.join(format!("{name}.bpk")).is_file(), "{name}.bpk");
+        assert!(out.join(format!("{name}.json")).is_file(), "{name}.json");
+        assert!(out.join(format!("{name}.train.json")).is_file());
+        assert!(!out.join(format!("{name}.checkpoint")).exists());
+    }
+    let device = Device::flex();
+    let e = evaluate(
+        &load_consistency(&out, &device)?,
+        &load_separate(&out, &device)?,
+        &samples,
+        &device,
+        &|_| {},
+    )?;
+    for v in [
+        e.depth_with_consistency.rmse,
+        e.depth_without_consistency.delta_105,
+        e.depth_raw_sensor.rmse,
+        e.normals_with_consistency.mean_deg,
+        e.normals_without_consistency.within_1125,
+    ] {
+        assert!(v.is_finite(), "{e:?}");
+    }
+    // The sensor is scored on the same pixels.
+    assert_eq!(e.depth_raw_sensor.pixels, e.depth_with_consistency.pixels);
+    std::fs::remove_dir_all(&data).ok();
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+#[test]
+fn a_stopped_run_resumes_to_the_same_weights() -> TestResult {
+    let _one = ONE_RUN.lock().unwrap_or_else(|e| e.into_inner());
+    let data = temp("resume-data");
+    let samples = samples(&data)?;
+    let options = TrainOptions {
+        checkpoint_every: 3,
+        ..options(TrainTarget::Depth, 8)
+    };
+    let whole = temp("resume-whole");
+    losses(&samples, &options, &whole)?;
+
+    let parts = temp("resume-parts");
+    let mut paths = RunPaths {
+        out: parts.clone(),
+        init: parts.clone(),
+        resume: false,
+    };
+    let end = train(&samples, &options, &paths, &mut |r| {
+        if r.step == 5 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    assert_eq!(end, TrainEnd::Stopped { step: 5 });
+    // Without --resume the checkpoint is not overwritten.
+    let again = train(&samples, &options, &paths, &mut |_| {
+        ControlFlow::Continue(())
+    });
+    assert!(again.is_err_and(|e| e.to_string().contains("--resume")));
+    paths.resume = true;
+    let mut steps = Vec::new();
+    train(&samples, &options, &paths, &mut |r| {
+        steps.push(r.step);
+        ControlFlow::Continue(())
+    })?;
+    assert_eq!(steps, vec![6, 7, 8]);
+
+    // The same weights: the same completed depth, bit for bit.
+    let device = Device::flex();
+    let refs: Vec<&Sample> = samples.iter().take(4).collect();
+    let (input, _) = batch(&refs, &device);
+    let depth = |dir: &Path| -> Result<Vec<f32>, Box<dyn std::error::Error>> {
+        let (_, net) = WeightsPath::new(dir, "depth").load(|c: &DepthNetConfig| c.init(&device))?;
+        Ok(to_vec(net.forward(input.depth_input.clone()))?)
+    };
+    assert!(depth(&whole)? == depth(&parts)?, "resumed weights differ");
+    for dir in [data, whole, parts] {
+        std::fs::remove_dir_all(dir).ok();
+    }
+    Ok(())
+}
