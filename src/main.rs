@@ -14,7 +14,7 @@ use clearbench_tasks::{
     BenchOptions, BenchTask, PoseSource, RenderOptions, SimulateOptions, bench, default_fetch_urdf,
     default_stage1_weights, demo_reach, eval_depth, evaluation_json, evaluation_table,
     export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, render_scene,
-    results_table, simulate, train_stage1, urdf_report, write_frame,
+    results_table, simulate, train_stage1, urdf_report, write_frame, write_preview,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -280,6 +280,10 @@ enum Command {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Also draw a grid of test patches (RGB, sensor, completed and true depth, normals)
+        /// into this PNG.
+        #[arg(long, value_name = "PNG")]
+        preview: Option<PathBuf>,
     },
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
@@ -522,9 +526,14 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             data,
             weights,
             json,
+            preview,
         } => {
             let weights = weights.unwrap_or_else(default_stage1_weights);
             let (evaluation, images) = eval_depth(&data, &weights)?;
+            if let Some(png) = &preview {
+                write_preview(png, &data, &weights, 8)?;
+                eprintln!("preview: {}", png.display());
+            }
             if json {
                 println!("{:#}", evaluation_json(&evaluation, images));
             } else {

@@ -22,6 +22,13 @@ use crate::PerceptionError;
 use crate::nets::{DepthNet, DepthNetConfig, NormalNet, NormalNetConfig};
 use crate::patch::Patch;
 
+/// The device stage 1 trains and runs on: the first enabled backend, GPUs before the CPU (see
+/// the crate's `cuda` and `wgpu` features), unless the `BURN_DEVICE` variable names one. On a
+/// default build that is Burn's pure-Rust `flex` CPU backend.
+pub fn compute_device() -> Device {
+    Device::default()
+}
+
 /// Depth unit of the networks, m.
 pub const DEPTH_SCALE_M: f32 = 0.1;
 /// `F_D`'s input planes: RGB (3), sensor depth (1), depth valid (1), object mask (1).

@@ -475,7 +475,7 @@ pub fn train(
     paths: &RunPaths,
     progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
 ) -> Result<TrainEnd, PerceptionError> {
-    let device = Device::flex().autodiff();
+    let device = crate::stage1::compute_device().autodiff();
     device.seed(options.seed);
     let weights = WeightsPath::new(&paths.out, options.target.name());
     let standard = Stage1Config::standard(options.patch_size);

@@ -98,7 +98,7 @@ fn io_error(path: &Path, e: std::io::Error) -> TaskError {
     TaskError::Usage(format!("cannot write {}: {e}", path.display()))
 }
 
-fn write_png(
+pub(crate) fn write_png(
     path: &Path,
     w: u32,
     h: u32,

@@ -5,7 +5,6 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use burn::tensor::Device;
 use clearbench_perception::evaluation::{Stage1Evaluation, evaluate};
 use clearbench_perception::stage1::{load_consistency, load_separate};
 use clearbench_perception::training::{LoadedSamples, RunPaths, TrainEnd, load_samples, train};
@@ -105,7 +104,7 @@ pub fn train_stage1(
 
 /// Table 4 for the weights in `weights` on the dataset at `data`.
 pub fn eval_depth(data: &Path, weights: &Path) -> Result<(Stage1Evaluation, usize), TaskError> {
-    let device = Device::flex();
+    let device = clearbench_perception::stage1::compute_device();
     let with = load_consistency(weights, &device)?;
     let without = load_separate(weights, &device)?;
     let loaded = read_samples(data)?;
@@ -189,4 +188,89 @@ pub fn evaluation_table(e: &Stage1Evaluation, images: usize) -> String {
         );
     }
     s
+}
+
+/// Pixels per patch pixel in the preview.
+const PREVIEW_ZOOM: usize = 4;
+/// Columns of the preview.
+const PREVIEW_COLUMNS: usize = 8;
+
+/// A colour for depth `d` on a row's range `[lo, hi]`: near is bright yellow, far dark blue;
+/// no return is black.
+fn depth_colour(d: f32, lo: f32, hi: f32) -> [u8; 3] {
+    if d <= 0.0 || !d.is_finite() {
+        return [0, 0, 0];
+    }
+    let t = ((hi - d) / (hi - lo).max(1e-3)).clamp(0.0, 1.0);
+    let mix = |a: f32, b: f32| (255.0 * (a + (b - a) * t)) as u8;
+    [mix(0.05, 1.0), mix(0.1, 0.85), mix(0.45, 0.1)]
+}
+
+/// Writes a grid of `rows` test patches, one per row: RGB, sensor depth, completed depth
+/// without and with consistency, true depth, normals without and with consistency, true
+/// normals. Depths share one colour range per row; normals show as `(n + 1) / 2`.
+pub fn write_preview(
+    path: &Path,
+    data: &Path,
+    weights: &Path,
+    rows: usize,
+) -> Result<(), TaskError> {
+    let device = clearbench_perception::stage1::compute_device();
+    let with = load_consistency(weights, &device)?;
+    let without = load_separate(weights, &device)?;
+    let loaded = read_samples(data)?;
+    // Evenly spread over the test set.
+    let step = (loaded.samples.len() / rows.max(1)).max(1);
+    let picked: Vec<_> = loaded.samples.iter().step_by(step).take(rows).collect();
+    let s = PATCH_SIZE;
+    let plane = s * s;
+    let cell = s * PREVIEW_ZOOM;
+    let (w, h) = (PREVIEW_COLUMNS * cell, picked.len() * cell);
+    let mut img = vec![0u8; 3 * w * h];
+    for (row, sample) in picked.iter().enumerate() {
+        let input = [&sample.input];
+        let a = without.estimate(&input, &device)?;
+        let b = with.estimate(&input, &device)?;
+        let (lo, hi) = sample
+            .depth_gt
+            .iter()
+            .filter(|d| **d > 0.0)
+            .fold((f32::MAX, 0.0f32), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+        let normal = |n: &[f32], p: usize| {
+            [0, 1, 2].map(|c| (127.5 * (n[c * plane + p] + 1.0)).clamp(0.0, 255.0) as u8)
+        };
+        let rgb =
+            |p: usize| [0, 1, 2].map(|c| (255.0 * sample.input.depth_input[c * plane + p]) as u8);
+        let columns: [&dyn Fn(usize) -> [u8; 3]; PREVIEW_COLUMNS] = [
+            &rgb,
+            &|p| depth_colour(sample.depth_raw[p], lo, hi),
+            &|p| depth_colour(a[0].depth_m[p], lo, hi),
+            &|p| depth_colour(b[0].depth_m[p], lo, hi),
+            &|p| depth_colour(sample.depth_gt[p], lo, hi),
+            &|p| normal(&a[0].normals, p),
+            &|p| normal(&b[0].normals, p),
+            &|p| normal(&sample.normal_gt, p),
+        ];
+        for (col, colour) in columns.iter().enumerate() {
+            for y in 0..cell {
+                for x in 0..cell {
+                    let p = (y / PREVIEW_ZOOM) * s + x / PREVIEW_ZOOM;
+                    let q = 3 * ((row * cell + y) * w + col * cell + x);
+                    img[q..q + 3].copy_from_slice(&colour(p));
+                }
+            }
+        }
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| TaskError::Usage(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    crate::render_cmd::write_png(
+        path,
+        w as u32,
+        h as u32,
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        &img,
+    )
 }
