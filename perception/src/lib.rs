@@ -9,6 +9,10 @@
 //! - [`losses`] and [`training`]: `L_d`, `L_s`, `L_con` and the three training runs;
 //! - [`metrics`] and [`evaluation`]: the depth and normal accuracy of the paper's Table 4.
 //!
+//! Stage 2 so far: the [`point_cloud`] (the generalized point cloud and `t_prior`) and the
+//! [`pose_geometry`] of its decoders and metrics (axis orthogonalisation, symmetric rotation
+//! error, exact 3D IoU).
+//!
 //! Like `clearbench-robot`, this crate never depends on the simulator: it would run on a real
 //! Fetch.
 
@@ -19,6 +23,8 @@ pub mod losses;
 pub mod metrics;
 pub mod nets;
 pub mod patch;
+pub mod point_cloud;
+pub mod pose_geometry;
 pub mod stage1;
 pub mod training;
 
