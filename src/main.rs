@@ -255,6 +255,9 @@ enum Command {
         /// Continue from the checkpoint in --out.
         #[arg(long)]
         resume: bool,
+        /// Replace weights of the same name already in --out.
+        #[arg(long)]
+        overwrite: bool,
         /// Seed of the initial weights and the batches.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -490,6 +493,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             out,
             init,
             resume,
+            overwrite,
             seed,
             batch,
             lr,
@@ -508,6 +512,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 init: init.unwrap_or_else(|| out.clone()),
                 out,
                 resume,
+                overwrite,
             };
             let (end, samples, secs) = train_stage1(&data, &options, &paths)?;
             if let TrainEnd::Finished {

@@ -70,6 +70,7 @@ fn losses(
         out: out.to_owned(),
         init: out.to_owned(),
         resume: false,
+        overwrite: true,
     };
     let end = train(samples, options, &paths, &mut |r| {
         losses.push(r.loss);
@@ -137,12 +138,24 @@ fn a_stopped_run_resumes_to_the_same_weights() -> TestResult {
     };
     let whole = temp("resume-whole");
     losses(&samples, &options, &whole)?;
+    // Finished weights are not replaced without --overwrite.
+    let paths = RunPaths {
+        out: whole.clone(),
+        init: whole.clone(),
+        resume: false,
+        overwrite: false,
+    };
+    let again = train(&samples, &options, &paths, &mut |_| {
+        ControlFlow::Continue(())
+    });
+    assert!(again.is_err_and(|e| e.to_string().contains("--overwrite")));
 
     let parts = temp("resume-parts");
     let mut paths = RunPaths {
         out: parts.clone(),
         init: parts.clone(),
         resume: false,
+        overwrite: false,
     };
     let end = train(&samples, &options, &paths, &mut |r| {
         if r.step == 5 {

@@ -327,6 +327,8 @@ pub struct RunPaths {
     pub init: PathBuf,
     /// Continue from the checkpoint in `out`.
     pub resume: bool,
+    /// Replace weights of the same name already in `out` (else that is an error).
+    pub overwrite: bool,
 }
 
 /// The seeded batch of `step`.
@@ -367,6 +369,12 @@ fn run<C: burn::config::Config, M: Module>(
     let mut model = trainee.model;
     if samples.is_empty() {
         return Err(PerceptionError::Invalid("no training samples".into()));
+    }
+    if trainee.weights.weights().exists() && !paths.overwrite {
+        return Err(PerceptionError::Invalid(format!(
+            "{} exists: pass --overwrite to replace it, or choose another --out",
+            trainee.weights.weights().display()
+        )));
     }
     let checkpoint = Checkpoint {
         dir: paths

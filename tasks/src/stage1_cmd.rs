@@ -63,6 +63,14 @@ pub fn train_stage1(
             options.learning_rate
         )));
     }
+    // Refuse before the minutes of reading that the run would repeat.
+    let existing = paths.out.join(format!("{}.bpk", options.target.name()));
+    if existing.exists() && !paths.overwrite {
+        return Err(TaskError::Usage(format!(
+            "{} exists: pass --overwrite to replace it, or choose another --out",
+            existing.display()
+        )));
+    }
     let loaded = read_samples(data)?;
     let progress = bar(
         options.steps,
