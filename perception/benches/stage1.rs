@@ -5,9 +5,7 @@ use std::path::PathBuf;
 
 use burn::tensor::Device;
 use clearbench_perception::stage1::{Stage1, load_consistency};
-use clearbench_perception::{
-    PATCH_SIZE, Patch, PatchBox, Stage1Config, Stage1Input, ray_direction,
-};
+use clearbench_perception::{PATCH_SIZE, Patch, PatchBox, Stage1Config, Stage1Input};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const K: [[f64; 3]; 3] = [[601.3, 0.0, 320.0], [0.0, 601.3, 240.0], [0.0, 0.0, 1.0]];
@@ -27,18 +25,13 @@ fn patch() -> Patch {
         object_id: 1,
         rgb: vec![0.5; 3 * plane],
         depth_raw: vec![0.8; plane],
-        ray: vec![0.0; 3 * plane],
+        ray: patch_box.ray_planes(&K, s),
         mask: vec![0.0; plane],
         depth_gt: vec![0.8; plane],
         normal: vec![0.0; 3 * plane],
     };
     for i in 0..s {
         for j in 0..s {
-            let (u, v) = patch_box.image_position(s, i, j);
-            let r = ray_direction(&K, u, v);
-            for (c, r) in r.iter().enumerate() {
-                p.ray[c * plane + i * s + j] = *r as f32;
-            }
             if (s / 4..3 * s / 4).contains(&j) && (s / 8..7 * s / 8).contains(&i) {
                 p.mask[i * s + j] = 1.0;
                 p.depth_raw[i * s + j] = 0.0;

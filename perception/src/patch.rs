@@ -57,6 +57,22 @@ impl PatchBox {
             self.v0 + (i as f64 + 0.5) * step,
         )
     }
+
+    /// The ray direction (equation 1) at every pixel centre of a `size × size` patch from
+    /// this box, 3 channel-major planes.
+    pub fn ray_planes(&self, k: &[[f64; 3]; 3], size: usize) -> Vec<f32> {
+        let plane = size * size;
+        let mut rays = vec![0.0; 3 * plane];
+        for i in 0..size {
+            for j in 0..size {
+                let (u, v) = self.image_position(size, i, j);
+                for (c, r) in ray_direction(k, u, v).iter().enumerate() {
+                    rays[c * plane + i * size + j] = *r as f32;
+                }
+            }
+        }
+        rays
+    }
 }
 
 /// The ray direction of the paper's equation (1) at image position `(u, v)`:
@@ -122,7 +138,7 @@ impl Patch {
             object_id,
             rgb: vec![0.0; 3 * plane],
             depth_raw: vec![0.0; plane],
-            ray: vec![0.0; 3 * plane],
+            ray: patch_box.ray_planes(&image.meta.k, size),
             mask: vec![0.0; plane],
             depth_gt: vec![0.0; plane],
             normal: vec![0.0; 3 * plane],
@@ -132,10 +148,6 @@ impl Patch {
             for j in 0..size {
                 let p = i * size + j;
                 let (u, v) = patch_box.image_position(size, i, j);
-                let ray = ray_direction(&image.meta.k, u, v);
-                for (c, r) in ray.iter().enumerate() {
-                    patch.ray[c * plane + p] = *r as f32;
-                }
                 let (pu, pv) = (u.floor(), v.floor());
                 if pu < 0.0 || pv < 0.0 || pu >= w as f64 || pv >= h as f64 {
                     continue;

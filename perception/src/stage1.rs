@@ -477,7 +477,7 @@ pub fn load_separate(dir: &Path, device: &Device) -> Result<Stage1, PerceptionEr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::patch::{PatchBox, ray_direction};
+    use crate::patch::PatchBox;
 
     const K: [[f64; 3]; 3] = [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]];
 
@@ -490,16 +490,7 @@ mod tests {
             v0: 220.0,
             side: 40.0,
         };
-        let mut ray = vec![0.0; 3 * plane];
-        for i in 0..s {
-            for j in 0..s {
-                let (u, v) = patch_box.image_position(s, i, j);
-                let r = ray_direction(&K, u, v);
-                for (c, r) in r.iter().enumerate() {
-                    ray[c * plane + i * s + j] = *r as f32;
-                }
-            }
-        }
+        let ray = patch_box.ray_planes(&K, s);
         let inside = |p: usize| p % s < s / 2;
         Patch {
             size: s,
