@@ -28,6 +28,7 @@ pub mod pose_geometry;
 pub mod stage1;
 pub mod training;
 
+pub use burn::tensor::Device;
 pub use dataset::{CATEGORY_NAMES, DatasetInfo, ObjectAnnotation, Pose, RgbdImage};
 pub use error::PerceptionError;
 pub use metrics::{DepthAccumulator, DepthMetrics, NormalAccumulator, NormalMetrics};

@@ -103,7 +103,7 @@ fn clip(poly: &Polyhedron, normal: &Vector3<f64>, offset: f64) -> Polyhedron {
                 let crossing = a + (b - a) * (sa / (sa - sb));
                 out.push(crossing);
                 cap.push(crossing);
-            } else if sa.abs() <= 0.0 {
+            } else if sa == 0.0 {
                 cap.push(a);
             }
         }

@@ -460,14 +460,25 @@ pub fn load_consistency(dir: &Path, device: &Device) -> Result<Stage1, Perceptio
 }
 
 /// The separately trained pair in `dir` (`depth.*` and `normals.*`), for the ablation.
-/// The patch size is the one the consistency pair in `dir` was trained on, or the standard one.
+/// The patch size is the one `depth` was trained on (its `depth.train.json`), or
+/// [`crate::PATCH_SIZE`] for weights without a training record.
 pub fn load_separate(dir: &Path, device: &Device) -> Result<Stage1, PerceptionError> {
     let (depth_config, depth) =
         WeightsPath::new(dir, "depth").load(|c: &DepthNetConfig| c.init(device))?;
     let (normals_config, normals) =
         WeightsPath::new(dir, "normals").load(|c: &NormalNetConfig| c.init(device))?;
-    let patch_size = Stage1Config::load(WeightsPath::new(dir, "consistency").config())
-        .map_or(crate::PATCH_SIZE, |c| c.patch_size);
+    let record = dir.join("depth.train.json");
+    let patch_size = match std::fs::read_to_string(&record) {
+        Ok(text) => {
+            let options: crate::TrainOptions =
+                serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
+                    path: record.clone(),
+                    reason: e.to_string(),
+                })?;
+            options.patch_size
+        }
+        Err(_) => crate::PATCH_SIZE,
+    };
     Ok(Stage1 {
         config: Stage1Config::new(depth_config, normals_config, patch_size),
         model: Stage1Model { depth, normals },

@@ -93,7 +93,7 @@ pub fn load_samples(
             let mut samples = Vec::new();
             let mut skipped = 0;
             for object in &image.meta.objects {
-                if object.visible_pixels < MIN_VISIBLE_PIXELS || object.bbox.is_none() {
+                if object.visible_pixels < MIN_VISIBLE_PIXELS {
                     skipped += 1;
                     continue;
                 }
@@ -331,6 +331,20 @@ pub struct RunPaths {
     pub overwrite: bool,
 }
 
+impl RunPaths {
+    /// Fails when finished weights of `target` are in `out` and `overwrite` is off.
+    pub fn check_overwrite(&self, target: TrainTarget) -> Result<(), PerceptionError> {
+        let weights = WeightsPath::new(&self.out, target.name()).weights();
+        if weights.exists() && !self.overwrite {
+            return Err(PerceptionError::Invalid(format!(
+                "{} exists: pass --overwrite to replace it, or choose another --out",
+                weights.display()
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// The seeded batch of `step`.
 fn draw<'a>(samples: &'a [Sample], options: &TrainOptions, step: usize) -> Vec<Sample> {
     let mut rng =
@@ -370,12 +384,7 @@ fn run<C: burn::config::Config, M: Module>(
     if samples.is_empty() {
         return Err(PerceptionError::Invalid("no training samples".into()));
     }
-    if trainee.weights.weights().exists() && !paths.overwrite {
-        return Err(PerceptionError::Invalid(format!(
-            "{} exists: pass --overwrite to replace it, or choose another --out",
-            trainee.weights.weights().display()
-        )));
-    }
+    paths.check_overwrite(options.target)?;
     let checkpoint = Checkpoint {
         dir: paths
             .out
