@@ -14,7 +14,7 @@ use clearbench_tasks::{
     BenchOptions, BenchTask, PoseSource, RenderOptions, SimulateOptions, bench, default_fetch_urdf,
     default_stage1_weights, demo_reach, eval_depth, evaluation_json, evaluation_table,
     export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, render_scene,
-    results_table, simulate, train_stage1, urdf_report, write_frame, write_preview,
+    results_table, simulate, train_stage1, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -534,9 +534,8 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             preview,
         } => {
             let weights = weights.unwrap_or_else(default_stage1_weights);
-            let (evaluation, images) = eval_depth(&data, &weights)?;
+            let (evaluation, images) = eval_depth(&data, &weights, preview.as_deref())?;
             if let Some(png) = &preview {
-                write_preview(png, &data, &weights, 8)?;
                 eprintln!("preview: {}", png.display());
             }
             if json {

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clearbench_perception::evaluation::{Stage1Evaluation, evaluate};
-use clearbench_perception::stage1::{load_consistency, load_separate};
+use clearbench_perception::stage1::{Stage1, load_consistency, load_separate};
 use clearbench_perception::training::{LoadedSamples, RunPaths, TrainEnd, load_samples, train};
-use clearbench_perception::{DepthMetrics, NormalMetrics, PATCH_SIZE, TrainOptions};
+use clearbench_perception::{DepthMetrics, Device, NormalMetrics, Sample, TrainOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
 
@@ -27,14 +27,15 @@ fn bar(len: usize, template: &str) -> ProgressBar {
     bar
 }
 
-/// Reads the patches of every object of the dataset at `dir`, with a progress bar.
-pub fn read_samples(dir: &Path) -> Result<LoadedSamples, TaskError> {
+/// Reads the `size × size` patches of every object of the dataset at `dir`, with a progress
+/// bar.
+pub fn read_samples(dir: &Path, size: usize) -> Result<LoadedSamples, TaskError> {
     let info = clearbench_perception::DatasetInfo::read(dir)?;
     let progress = bar(
         info.images,
         "reading {bar:30} {pos}/{len} images  {elapsed} elapsed, eta {eta}",
     );
-    let loaded = load_samples(dir, PATCH_SIZE, &|| progress.inc(1))?;
+    let loaded = load_samples(dir, size, &|| progress.inc(1))?;
     progress.finish_and_clear();
     if loaded.samples.is_empty() {
         return Err(TaskError::Usage(format!(
@@ -63,15 +64,9 @@ pub fn train_stage1(
             options.learning_rate
         )));
     }
-    // Refuse before the minutes of reading that the run would repeat.
-    let existing = paths.out.join(format!("{}.bpk", options.target.name()));
-    if existing.exists() && !paths.overwrite {
-        return Err(TaskError::Usage(format!(
-            "{} exists: pass --overwrite to replace it, or choose another --out",
-            existing.display()
-        )));
-    }
-    let loaded = read_samples(data)?;
+    // Refuse before the minutes of reading, not after.
+    paths.check_overwrite(options.target)?;
+    let loaded = read_samples(data, options.patch_size)?;
     let progress = bar(
         options.steps,
         "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  loss {msg}",
@@ -110,12 +105,17 @@ pub fn train_stage1(
     ))
 }
 
-/// Table 4 for the weights in `weights` on the dataset at `data`.
-pub fn eval_depth(data: &Path, weights: &Path) -> Result<(Stage1Evaluation, usize), TaskError> {
+/// Table 4 for the weights in `weights` on the dataset at `data`; with `preview`, also the
+/// grid of [`PREVIEW_ROWS`] test patches drawn into that PNG.
+pub fn eval_depth(
+    data: &Path,
+    weights: &Path,
+    preview: Option<&Path>,
+) -> Result<(Stage1Evaluation, usize), TaskError> {
     let device = clearbench_perception::stage1::compute_device();
     let with = load_consistency(weights, &device)?;
     let without = load_separate(weights, &device)?;
-    let loaded = read_samples(data)?;
+    let loaded = read_samples(data, with.config.patch_size)?;
     if loaded.info.split != "test" {
         eprintln!(
             "warning: {} is the {} split; Table 4 is measured on the test split",
@@ -131,6 +131,9 @@ pub fn eval_depth(data: &Path, weights: &Path) -> Result<(Stage1Evaluation, usiz
         progress.inc(n as u64)
     })?;
     progress.finish_and_clear();
+    if let Some(path) = preview {
+        draw_preview(path, &loaded.samples, &with, &without, &device)?;
+    }
     Ok((evaluation, loaded.info.images))
 }
 
@@ -202,6 +205,8 @@ pub fn evaluation_table(e: &Stage1Evaluation, images: usize) -> String {
 const PREVIEW_ZOOM: usize = 4;
 /// Columns of the preview.
 const PREVIEW_COLUMNS: usize = 8;
+/// Patches (rows) of the preview.
+pub const PREVIEW_ROWS: usize = 8;
 
 /// A colour for depth `d` on a row's range `[lo, hi]`: near is bright yellow, far dark blue;
 /// no return is black.
@@ -214,31 +219,28 @@ fn depth_colour(d: f32, lo: f32, hi: f32) -> [u8; 3] {
     [mix(0.05, 1.0), mix(0.1, 0.85), mix(0.45, 0.1)]
 }
 
-/// Writes a grid of `rows` test patches, one per row: RGB, sensor depth, completed depth
-/// without and with consistency, true depth, normals without and with consistency, true
+/// Writes a grid of [`PREVIEW_ROWS`] of `samples`, one per row: RGB, sensor depth, completed
+/// depth without and with consistency, true depth, normals without and with consistency, true
 /// normals. Depths share one colour range per row; normals show as `(n + 1) / 2`.
-pub fn write_preview(
+fn draw_preview(
     path: &Path,
-    data: &Path,
-    weights: &Path,
-    rows: usize,
+    samples: &[Sample],
+    with: &Stage1,
+    without: &Stage1,
+    device: &Device,
 ) -> Result<(), TaskError> {
-    let device = clearbench_perception::stage1::compute_device();
-    let with = load_consistency(weights, &device)?;
-    let without = load_separate(weights, &device)?;
-    let loaded = read_samples(data)?;
     // Evenly spread over the test set.
-    let step = (loaded.samples.len() / rows.max(1)).max(1);
-    let picked: Vec<_> = loaded.samples.iter().step_by(step).take(rows).collect();
-    let s = PATCH_SIZE;
+    let step = (samples.len() / PREVIEW_ROWS).max(1);
+    let picked: Vec<_> = samples.iter().step_by(step).take(PREVIEW_ROWS).collect();
+    let s = with.config.patch_size;
     let plane = s * s;
     let cell = s * PREVIEW_ZOOM;
     let (w, h) = (PREVIEW_COLUMNS * cell, picked.len() * cell);
     let mut img = vec![0u8; 3 * w * h];
     for (row, sample) in picked.iter().enumerate() {
         let input = [&sample.input];
-        let a = without.estimate(&input, &device)?;
-        let b = with.estimate(&input, &device)?;
+        let a = without.estimate(&input, device)?;
+        let b = with.estimate(&input, device)?;
         let (lo, hi) = sample
             .depth_gt
             .iter()
