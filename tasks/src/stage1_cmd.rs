@@ -106,7 +106,7 @@ pub fn train_stage1(
 }
 
 /// Table 4 for the weights in `weights` on the dataset at `data`; with `preview`, also the
-/// grid of [`PREVIEW_ROWS`] test patches drawn into that PNG.
+/// grid of eight test patches drawn into that PNG.
 pub fn eval_depth(
     data: &Path,
     weights: &Path,
@@ -206,7 +206,7 @@ const PREVIEW_ZOOM: usize = 4;
 /// Columns of the preview.
 const PREVIEW_COLUMNS: usize = 8;
 /// Patches (rows) of the preview.
-pub const PREVIEW_ROWS: usize = 8;
+const PREVIEW_ROWS: usize = 8;
 
 /// A colour for depth `d` on a row's range `[lo, hi]`: near is bright yellow, far dark blue;
 /// no return is black.
