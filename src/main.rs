@@ -10,11 +10,13 @@ use clearbench_perception::training::{RunPaths, TrainEnd};
 use clearbench_perception::{TrainOptions, TrainTarget};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
+use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
-    BenchOptions, BenchTask, PoseSource, RenderOptions, SimulateOptions, bench, default_fetch_urdf,
-    default_stage1_weights, demo_reach, eval_depth, evaluation_json, evaluation_table,
-    export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, render_scene,
-    results_table, simulate, train_stage1, urdf_report, write_frame,
+    BenchOptions, BenchTask, EpisodeResult, PoseSource, RenderOptions, SimulateOptions, ViewTarget,
+    bench, default_fetch_urdf, default_stage1_weights, demo_reach, eval_depth, evaluation_json,
+    evaluation_table, export_meshes, merge_results, objects_table, parse_joint_values, parse_shard,
+    render_scene, replay_mcap, rerun_on_path, results_table, run_one, simulate, train_stage1,
+    urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -68,9 +70,9 @@ enum PoseSourceArg {
     Baseline,
 }
 
-/// The arguments of a benchmark run.
+/// The arguments that define a benchmark's episode list.
 #[derive(clap::Args)]
-struct BenchArgs {
+struct ListArgs {
     /// Episodes per object category.
     #[arg(long, default_value_t = 20)]
     episodes: usize,
@@ -95,18 +97,46 @@ struct BenchArgs {
     /// Instances from this split.
     #[arg(long, value_enum, default_value = "test")]
     split: SplitArg,
-    /// Episodes run in parallel.
-    #[arg(long, default_value_t = 2)]
-    jobs: usize,
     /// Simulated-time budget of one episode, s; past it the episode fails as "timeout".
     #[arg(long, default_value_t = 60.0)]
     budget_secs: f64,
+}
+
+/// The arguments of a benchmark run.
+#[derive(clap::Args)]
+struct BenchArgs {
+    #[command(flatten)]
+    list: ListArgs,
+    /// Episodes run in parallel.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
     /// Run only shard K of N (1-based) of the episode list, for array jobs.
     #[arg(long, value_name = "K/N")]
     shard: Option<String>,
     /// Output folder for results.json.
     #[arg(long, default_value = "out/bench")]
     out: PathBuf,
+    /// Write one MCAP file per episode (Foxglove schemas) into this folder.
+    #[arg(long, value_name = "DIR")]
+    mcap: Option<PathBuf>,
+    /// Write one Rerun recording per episode into this folder.
+    #[arg(long, value_name = "DIR")]
+    rrd: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum TaskArg {
+    PickPlace,
+    Pour,
+}
+
+impl From<TaskArg> for BenchTask {
+    fn from(task: TaskArg) -> Self {
+        match task {
+            TaskArg::PickPlace => BenchTask::PickPlace,
+            TaskArg::Pour => BenchTask::Pour,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -159,6 +189,48 @@ enum Command {
     /// Benchmarks with success rates, headless.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Run one episode of a benchmark's list (index and seed as in its results.json), and log it.
+    Episode {
+        /// The task.
+        #[arg(value_enum)]
+        task: TaskArg,
+        /// Index of the episode in the list.
+        #[arg(long, default_value_t = 0)]
+        episode: usize,
+        #[command(flatten)]
+        list: ListArgs,
+        /// Write the episode's MCAP file (Foxglove schemas) here.
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
+        /// Write the episode's Rerun recording here.
+        #[arg(long, value_name = "FILE")]
+        rrd: Option<PathBuf>,
+    },
+    /// Replay an episode into Rerun: an MCAP file written by `--mcap`, or a benchmark episode
+    /// run now (`--task`). Spawns the viewer when `rerun` is on PATH, otherwise writes a .rrd.
+    View {
+        /// An episode's MCAP file.
+        #[arg(required_unless_present = "task", conflicts_with = "task")]
+        file: Option<PathBuf>,
+        /// Run this task's episode instead.
+        #[arg(long, value_enum)]
+        task: Option<TaskArg>,
+        /// `--task`: index of the episode in the list.
+        #[arg(long, default_value_t = 0)]
+        episode: usize,
+        #[command(flatten)]
+        list: ListArgs,
+        /// Spawn the Rerun viewer (an error when `rerun` is not on PATH).
+        #[arg(long, conflicts_with = "out")]
+        spawn: bool,
+        /// Write the recording to this .rrd instead of spawning the viewer (default: beside
+        /// the MCAP file, or out/view/ for `--task`).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Replay what a truncated MCAP (an episode killed mid-way) holds before the cut.
+        #[arg(long)]
+        partial: bool,
+    },
     /// Scripted robot demos in the simulated world.
     #[command(subcommand)]
     Demo(DemoCommand),
@@ -352,60 +424,115 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 }
             };
             let BenchArgs {
-                episodes,
-                seed,
-                pose_source,
-                noise_translation,
-                noise_rotation,
-                noise_scale,
-                objects,
-                split,
+                list,
                 jobs,
-                budget_secs,
                 shard,
                 out,
+                mcap,
+                rrd,
             } = args;
-            let shard = shard.as_deref().map(parse_shard).transpose()?;
-            let pose_source = match pose_source {
-                PoseSourceArg::Oracle => PoseSource::Oracle,
-                PoseSourceArg::NoisyOracle => PoseSource::NoisyOracle {
-                    translation_m: noise_translation,
-                    rotation_deg: noise_rotation,
-                    scale_rel: noise_scale,
-                },
-                PoseSourceArg::Transnet | PoseSourceArg::Baseline => {
-                    return Err(clearbench_tasks::TaskError::Usage(
-                        "--pose-source transnet/baseline: the perception models are not built yet (use oracle or noisy-oracle)".into(),
-                    ));
-                }
-            };
-            let categories = objects
-                .split(',')
-                .map(|name| {
-                    clearbench_sim::objects::Category::from_name(name.trim()).ok_or_else(|| {
-                        clearbench_tasks::TaskError::Usage(format!(
-                            "--objects: unknown category `{}` (bowl, water_cup, wine_cup)",
-                            name.trim()
-                        ))
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()?;
             let options = BenchOptions {
-                task,
-                urdf: default_fetch_urdf(),
-                episodes,
-                seed,
-                categories,
-                pose_source,
                 jobs,
-                split: split.into(),
                 out: out.clone(),
-                budget_secs,
-                shard,
+                shard: shard.as_deref().map(parse_shard).transpose()?,
+                mcap_dir: mcap,
+                rrd_dir: rrd,
+                ..bench_options(task, list)?
             };
             let document = bench(&options)?;
             print!("{}", results_table(&document));
             println!("results: {}", out.join("results.json").display());
+        }
+        Command::Episode {
+            task,
+            episode,
+            list,
+            mcap,
+            rrd,
+        } => {
+            let options = bench_options(task.into(), list)?;
+            let log = EpisodeLog {
+                mcap,
+                rrd,
+                viewer: false,
+            };
+            let result = run_one(&options, episode, &log)?;
+            print_episode(&result);
+            for file in [&log.mcap, &log.rrd].into_iter().flatten() {
+                println!("log: {}", file.display());
+            }
+        }
+        Command::View {
+            file,
+            task,
+            episode,
+            list,
+            spawn,
+            out,
+            partial,
+        } => {
+            let viewer = rerun_on_path();
+            if spawn && viewer.is_none() {
+                return Err(clearbench_tasks::TaskError::Usage(
+                    "--spawn: no `rerun` on PATH (install the viewer with `pip install rerun-sdk` or `cargo install rerun-cli`)".into(),
+                ));
+            }
+            let default_out = match (&file, task) {
+                (Some(file), _) => file.with_extension("rrd"),
+                (None, _) => PathBuf::from(format!("out/view/episode-{episode:05}.rrd")),
+            };
+            let target = match (out, viewer.is_some()) {
+                (Some(out), _) => ViewTarget::File(out),
+                (None, true) => ViewTarget::Spawn,
+                (None, false) => ViewTarget::File(default_out),
+            };
+            if let ViewTarget::File(out) = &target
+                && let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
+            {
+                std::fs::create_dir_all(dir).map_err(|e| {
+                    clearbench_tasks::TaskError::Usage(format!(
+                        "cannot write {}: {e}",
+                        dir.display()
+                    ))
+                })?;
+            }
+            match (file, task) {
+                (Some(file), _) => {
+                    let summary = replay_mcap(&file, &target, partial)?;
+                    if let Some(cut) = &summary.truncated {
+                        eprintln!(
+                            "warning: {}: truncated ({cut}); replayed what it holds",
+                            file.display()
+                        );
+                    }
+                    println!(
+                        "replayed {} messages ({} camera frames, {:.2} s of simulated time)",
+                        summary.messages, summary.camera_frames, summary.end_secs
+                    );
+                }
+                (None, Some(task)) => {
+                    let options = bench_options(task.into(), list)?;
+                    let log = match &target {
+                        ViewTarget::File(out) => EpisodeLog {
+                            rrd: Some(out.clone()),
+                            ..EpisodeLog::none()
+                        },
+                        ViewTarget::Spawn => EpisodeLog::spawn_viewer(),
+                    };
+                    print_episode(&run_one(&options, episode, &log)?);
+                }
+                (None, None) => unreachable!("clap requires FILE or --task"),
+            }
+            match target {
+                ViewTarget::Spawn => println!("streamed to the Rerun viewer"),
+                ViewTarget::File(out) => {
+                    println!("recording: {}", out.display());
+                    println!(
+                        "open it with `rerun {}` (viewer: `pip install rerun-sdk` or `cargo install rerun-cli`)",
+                        out.display()
+                    );
+                }
+            }
         }
         Command::Bench(BenchCommand::Chart { results, out, font }) => {
             let data = clearbench_tasks::chart_data(&results)?;
@@ -642,6 +769,83 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
         }
     }
     Ok(())
+}
+
+/// The benchmark options of `task` and `list` (one job, output in out/bench, every shard,
+/// no logs).
+fn bench_options(
+    task: BenchTask,
+    list: ListArgs,
+) -> Result<BenchOptions, clearbench_tasks::TaskError> {
+    let ListArgs {
+        episodes,
+        seed,
+        pose_source,
+        noise_translation,
+        noise_rotation,
+        noise_scale,
+        objects,
+        split,
+        budget_secs,
+    } = list;
+    let pose_source = match pose_source {
+        PoseSourceArg::Oracle => PoseSource::Oracle,
+        PoseSourceArg::NoisyOracle => PoseSource::NoisyOracle {
+            translation_m: noise_translation,
+            rotation_deg: noise_rotation,
+            scale_rel: noise_scale,
+        },
+        PoseSourceArg::Transnet | PoseSourceArg::Baseline => {
+            return Err(clearbench_tasks::TaskError::Usage(
+                "--pose-source transnet/baseline: the perception models are not built yet (use oracle or noisy-oracle)".into(),
+            ));
+        }
+    };
+    let categories = objects
+        .split(',')
+        .map(|name| {
+            clearbench_sim::objects::Category::from_name(name.trim()).ok_or_else(|| {
+                clearbench_tasks::TaskError::Usage(format!(
+                    "--objects: unknown category `{}` (bowl, water_cup, wine_cup)",
+                    name.trim()
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(BenchOptions {
+        episodes,
+        seed,
+        categories,
+        pose_source,
+        split: split.into(),
+        budget_secs,
+        ..BenchOptions::new(task)
+    })
+}
+
+/// One episode's outcome, one line.
+fn print_episode(result: &EpisodeResult) {
+    let stage = |s: Option<bool>| s.map(|ok| if ok { "yes" } else { "no" });
+    println!(
+        "episode {} seed {} {}: pick {}, {} {}, {:.1} s simulated in {:.1} s{}",
+        result.index,
+        result.seed,
+        result.instance,
+        if result.pick_success { "yes" } else { "no" },
+        if result.pour_success.is_some() {
+            "pour"
+        } else {
+            "place"
+        },
+        stage(result.place_success.or(result.pour_success)).unwrap_or("-"),
+        result.sim_secs,
+        result.wall_secs,
+        result
+            .failure
+            .as_ref()
+            .map(|f| format!(" ({f})"))
+            .unwrap_or_default()
+    );
 }
 
 fn main() -> ExitCode {

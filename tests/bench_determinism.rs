@@ -36,6 +36,8 @@ fn results_do_not_depend_on_the_number_of_jobs() -> Result<(), Box<dyn std::erro
             )),
             budget_secs: 60.0,
             shard: None,
+            mcap_dir: None,
+            rrd_dir: None,
         })
     };
     let (one, two) = (without_wall_times(run(1)?), without_wall_times(run(2)?));
@@ -60,6 +62,8 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
         out,
         budget_secs: 60.0,
         shard,
+        mcap_dir: None,
+        rrd_dir: None,
     };
     let whole = without_wall_times(bench(&options(None, base.join("whole")))?);
     let mut dirs = Vec::new();
@@ -89,6 +93,8 @@ fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn st
         out: out.clone(),
         budget_secs: 60.0,
         shard: None,
+        mcap_dir: None,
+        rrd_dir: None,
     };
     let first = bench(&options)?;
     // Mark episode 0 as if an earlier, interrupted run had finished it, and drop the table.

@@ -3,7 +3,8 @@
 //! 3 cm of the target.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_tasks::{PoseSource, default_fetch_urdf, pick_and_place};
+use clearbench_tasks::record::EpisodeLog;
+use clearbench_tasks::{EpisodeRun, PoseSource, default_fetch_urdf, pick_and_place};
 
 #[test]
 fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
@@ -20,8 +21,11 @@ fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
             others,
             seed,
             [0.75, -0.15],
-            &PoseSource::Oracle,
-            60.0,
+            &EpisodeRun {
+                pose_source: &PoseSource::Oracle,
+                budget_secs: 60.0,
+                log: &EpisodeLog::none(),
+            },
         )?;
         println!("{instance} seed {seed}: {outcome:?}");
         assert!(
@@ -42,8 +46,11 @@ fn an_episode_past_its_budget_times_out() -> Result<(), Box<dyn std::error::Erro
         &[],
         1,
         [0.75, -0.15],
-        &PoseSource::Oracle,
-        2.0,
+        &EpisodeRun {
+            pose_source: &PoseSource::Oracle,
+            budget_secs: 2.0,
+            log: &EpisodeLog::none(),
+        },
     );
     assert!(
         matches!(result, Err(clearbench_tasks::TaskError::Timeout { .. })),

@@ -2,15 +2,27 @@
 //! the bowl), and the pouring benchmark writes the documented `results.json`.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_sim::objects::{Category, Split};
+use clearbench_sim::objects::Category;
+use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
-    BenchOptions, BenchTask, POUR_SUCCESS_FRACTION, PoseSource, bench, default_fetch_urdf, pour,
+    BenchOptions, BenchTask, EpisodeRun, POUR_SUCCESS_FRACTION, PoseSource, bench,
+    default_fetch_urdf, pour,
 };
 
 #[test]
 fn oracle_pour_from_a_wine_glass() -> Result<(), Box<dyn std::error::Error>> {
     let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
-    let outcome = pour(&doc, "wine_cup_11", "bowl_11", 3, &PoseSource::Oracle, 60.0)?;
+    let outcome = pour(
+        &doc,
+        "wine_cup_11",
+        "bowl_11",
+        3,
+        &EpisodeRun {
+            pose_source: &PoseSource::Oracle,
+            budget_secs: 60.0,
+            log: &EpisodeLog::none(),
+        },
+    )?;
     println!("{outcome:?}");
     assert!(outcome.pick_success && outcome.pour_success, "{outcome:?}");
     assert!(outcome.pour_fraction >= POUR_SUCCESS_FRACTION);
@@ -21,17 +33,10 @@ fn oracle_pour_from_a_wine_glass() -> Result<(), Box<dyn std::error::Error>> {
 fn pour_benchmark_results_follow_the_schema() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::env::temp_dir().join(format!("clearbench-pour-{}", std::process::id()));
     let document = bench(&BenchOptions {
-        task: BenchTask::Pour,
-        urdf: default_fetch_urdf(),
         episodes: 1,
-        seed: 0,
         categories: vec![Category::WaterCup],
-        pose_source: PoseSource::Oracle,
-        jobs: 1,
-        split: Split::Test,
         out: out.clone(),
-        budget_secs: 60.0,
-        shard: None,
+        ..BenchOptions::new(BenchTask::Pour)
     })?;
     let written: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json"))?)?;

@@ -10,7 +10,8 @@ use clearbench_sim::objects::{Category, Split, library};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::{PoseError, PoseSource, TaskError, pick_and_place, pour};
+use crate::record::EpisodeLog;
+use crate::{EpisodeRun, PoseError, PoseSource, TaskError, pick_and_place, pour};
 
 /// The benchmark's two tasks, as in the paper's robot table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -66,6 +67,33 @@ pub struct BenchOptions {
     /// `(k, n)`: run only the episodes whose index is `k - 1` modulo `n` (1-based shard `k` of
     /// `n`); `None` runs them all.
     pub shard: Option<(usize, usize)>,
+    /// A folder for one MCAP file per episode (`episode-00042.mcap`), if any.
+    pub mcap_dir: Option<PathBuf>,
+    /// A folder for one Rerun recording per episode (`episode-00042.rrd`), if any.
+    pub rrd_dir: Option<PathBuf>,
+}
+
+impl BenchOptions {
+    /// The shipped defaults of `task`: clearbench's Fetch, 20 episodes per cup category of the
+    /// test split, seed 0, ground-truth poses, one job, 60 s budgets, `out/bench`, every shard,
+    /// no logs.
+    pub fn new(task: BenchTask) -> Self {
+        Self {
+            task,
+            urdf: crate::default_fetch_urdf(),
+            episodes: 20,
+            seed: 0,
+            categories: vec![Category::WaterCup, Category::WineCup],
+            pose_source: PoseSource::Oracle,
+            jobs: 1,
+            split: Split::Test,
+            out: PathBuf::from("out/bench"),
+            budget_secs: 60.0,
+            shard: None,
+            mcap_dir: None,
+            rrd_dir: None,
+        }
+    }
 }
 
 /// Parses `K/N` with `1 ≤ K ≤ N`.
@@ -199,55 +227,22 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
         ));
     }
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
-    let instances = library();
-    let pool_of = |category: Category| -> Vec<String> {
-        instances
-            .iter()
-            .filter(|o| o.category == category && o.split == options.split)
-            .map(|o| o.name.clone())
-            .collect()
-    };
-    let bowls = pool_of(Category::Bowl);
-    if options.task == BenchTask::Pour && options.categories.contains(&Category::Bowl) {
-        return Err(TaskError::Usage(
-            "--objects bowl: the pouring task pours from cups (water_cup, wine_cup) into bowls"
-                .into(),
-        ));
-    }
-    // The episode list: per category, instances of the split in turn; pouring meets every
-    // bowl in turn; pick-and-place scenes hold 0–2 distractors of the split besides.
-    let everything: Vec<String> = instances
-        .iter()
-        .filter(|o| o.split == options.split)
-        .map(|o| o.name.clone())
-        .collect();
-    let mut list = Vec::new();
-    for &category in &options.categories {
-        let pool = pool_of(category);
-        for k in 0..options.episodes {
-            let index = list.len();
-            let seed = episode_seed(options.seed, index);
-            let instance = pool[k % pool.len()].clone();
-            let (bowl, distractors) = match options.task {
-                BenchTask::Pour => (Some(bowls[(k / pool.len()) % bowls.len()].clone()), vec![]),
-                BenchTask::PickPlace => (None, pick_distractors(&everything, &instance, seed)),
-            };
-            list.push(Planned {
-                index,
-                seed,
-                category,
-                instance,
-                bowl,
-                distractors,
-            });
-        }
-    }
+    let mut list = plan_episodes(options)?;
     if let Some((k, n)) = options.shard {
         parse_shard(&format!("{k}/{n}"))?;
         list.retain(|p| p.index % n == k - 1);
     }
-    fs::create_dir_all(&options.out)
-        .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", options.out.display())))?;
+    for dir in [
+        Some(&options.out),
+        options.mcap_dir.as_ref(),
+        options.rrd_dir.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        fs::create_dir_all(dir)
+            .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", dir.display())))?;
+    }
 
     // Resume: episodes already finished in this folder (same index, seed and instance) are
     // read back instead of run again.
@@ -295,45 +290,22 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
                     let Planned {
                         index,
                         seed,
-                        category,
                         instance,
-                        bowl,
-                        distractors,
+                        ..
                     } = planned;
                     if let Some(done) = finished(*index, *seed, instance) {
                         bar.inc(1);
                         return Ok(done);
                     }
                     let start = Instant::now();
-                    let outcome = caught(|| run_episode(options, &doc, planned));
+                    let log = EpisodeLog::in_dirs(
+                        options.mcap_dir.as_deref(),
+                        options.rrd_dir.as_deref(),
+                        *index,
+                    );
+                    let outcome = caught(|| run_episode(options, &doc, planned, &log));
                     bar.inc(1);
-                    let wall_secs = start.elapsed().as_secs_f64();
-                    // A failed run counts as an episode that neither picked nor placed.
-                    let o = outcome.unwrap_or_else(|failure| Outcome {
-                        pick_success: false,
-                        stage_success: false,
-                        pour_fraction: bowl.as_ref().map(|_| 0.0),
-                        pose_error: PoseError::default(),
-                        failure: Some(failure),
-                        sim_secs: 0.0,
-                    });
-                    let (stage, pour) = (Some(o.stage_success), bowl.is_some());
-                    let result = EpisodeResult {
-                        index: *index,
-                        seed: *seed,
-                        category: *category,
-                        instance: instance.clone(),
-                        bowl: bowl.clone(),
-                        distractors: distractors.clone(),
-                        pick_success: o.pick_success,
-                        place_success: stage.filter(|_| !pour),
-                        pour_success: stage.filter(|_| pour),
-                        pour_fraction: o.pour_fraction,
-                        pose_error: o.pose_error,
-                        failure: o.failure,
-                        wall_secs,
-                        sim_secs: o.sim_secs,
-                    };
+                    let result = episode_result(planned, outcome, start.elapsed().as_secs_f64());
                     let path = episode_path(*index);
                     serde_json::to_value(&result)
                         .map_err(|e| TaskError::Usage(format!("cannot encode an episode: {e}")))
@@ -356,6 +328,80 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
     }
     write_atomically(&options.out.join("results.json"), &document)?;
     Ok(document)
+}
+
+/// The episode list of `options` (every shard): per category, instances of the split in turn;
+/// pouring meets every bowl in turn; pick-and-place scenes hold 0–2 distractors besides.
+fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, TaskError> {
+    let instances = library();
+    let pool_of = |category: Category| -> Vec<String> {
+        instances
+            .iter()
+            .filter(|o| o.category == category && o.split == options.split)
+            .map(|o| o.name.clone())
+            .collect()
+    };
+    let bowls = pool_of(Category::Bowl);
+    if options.task == BenchTask::Pour && options.categories.contains(&Category::Bowl) {
+        return Err(TaskError::Usage(
+            "--objects bowl: the pouring task pours from cups (water_cup, wine_cup) into bowls"
+                .into(),
+        ));
+    }
+    // The episode list: per category, instances of the split in turn; pouring meets every
+    // bowl in turn; pick-and-place scenes hold 0–2 distractors of the split besides.
+    let everything: Vec<String> = instances
+        .iter()
+        .filter(|o| o.split == options.split)
+        .map(|o| o.name.clone())
+        .collect();
+    let mut list = Vec::new();
+    for &category in &options.categories {
+        let pool = pool_of(category);
+        for k in 0..options.episodes {
+            let index = list.len();
+            let seed = episode_seed(options.seed, index);
+            let instance = pool[k % pool.len()].clone();
+            let (bowl, distractors) = match options.task {
+                BenchTask::Pour => (Some(bowls[(k / pool.len()) % bowls.len()].clone()), vec![]),
+                BenchTask::PickPlace => (None, pick_distractors(&everything, &instance, seed)),
+            };
+            list.push(Planned {
+                index,
+                seed,
+                category,
+                instance,
+                bowl,
+                distractors,
+            });
+        }
+    }
+    Ok(list)
+}
+
+/// Runs episode `index` of the benchmark list of `options` alone (`options.jobs`,
+/// `options.out` and `options.shard` are not used), logging it to `log`.
+pub fn run_one(
+    options: &BenchOptions,
+    index: usize,
+    log: &EpisodeLog,
+) -> Result<EpisodeResult, TaskError> {
+    let list = plan_episodes(options)?;
+    let planned = list.get(index).ok_or_else(|| {
+        TaskError::Usage(format!(
+            "--episode {index}: the list holds episodes 0 to {}",
+            list.len() - 1
+        ))
+    })?;
+    let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
+    log.prepare()?;
+    let start = Instant::now();
+    let outcome = caught(|| run_episode(options, &doc, planned, log));
+    Ok(episode_result(
+        planned,
+        outcome,
+        start.elapsed().as_secs_f64(),
+    ))
 }
 
 /// The results document of a set of episodes: the episodes sorted by index and the
@@ -511,6 +557,41 @@ fn caught<T>(episode: impl FnOnce() -> Result<T, TaskError>) -> Result<T, String
     }
 }
 
+/// The result of `planned`, from its outcome or the failure that stopped it.
+fn episode_result(
+    planned: &Planned,
+    outcome: Result<Outcome, String>,
+    wall_secs: f64,
+) -> EpisodeResult {
+    let bowl = &planned.bowl;
+    // A failed run counts as an episode that neither picked nor placed.
+    let o = outcome.unwrap_or_else(|failure| Outcome {
+        pick_success: false,
+        stage_success: false,
+        pour_fraction: bowl.as_ref().map(|_| 0.0),
+        pose_error: PoseError::default(),
+        failure: Some(failure),
+        sim_secs: 0.0,
+    });
+    let (stage, pour) = (Some(o.stage_success), bowl.is_some());
+    EpisodeResult {
+        index: planned.index,
+        seed: planned.seed,
+        category: planned.category,
+        instance: planned.instance.clone(),
+        bowl: bowl.clone(),
+        distractors: planned.distractors.clone(),
+        pick_success: o.pick_success,
+        place_success: stage.filter(|_| !pour),
+        pour_success: stage.filter(|_| pour),
+        pour_fraction: o.pour_fraction,
+        pose_error: o.pose_error,
+        failure: o.failure,
+        wall_secs,
+        sim_secs: o.sim_secs,
+    }
+}
+
 /// One episode of the list.
 struct Planned {
     index: usize,
@@ -537,21 +618,18 @@ fn run_episode(
     options: &BenchOptions,
     doc: &UrdfDocument,
     planned: &Planned,
+    log: &EpisodeLog,
 ) -> Result<Outcome, TaskError> {
-    let (source, budget) = (&options.pose_source, options.budget_secs);
+    let run = EpisodeRun {
+        pose_source: &options.pose_source,
+        budget_secs: options.budget_secs,
+        log,
+    };
     let (instance, seed) = (planned.instance.as_str(), planned.seed);
     Ok(match planned.bowl.as_deref() {
         None => {
             let distractors = &planned.distractors;
-            let o = pick_and_place(
-                doc,
-                instance,
-                distractors,
-                seed,
-                PLACE_TARGET_XY,
-                source,
-                budget,
-            )?;
+            let o = pick_and_place(doc, instance, distractors, seed, PLACE_TARGET_XY, &run)?;
             Outcome {
                 pick_success: o.pick_success,
                 stage_success: o.place_success,
@@ -562,7 +640,7 @@ fn run_episode(
             }
         }
         Some(bowl) => {
-            let o = pour(doc, instance, bowl, seed, source, budget)?;
+            let o = pour(doc, instance, bowl, seed, &run)?;
             Outcome {
                 pick_success: o.pick_success,
                 stage_success: o.pour_success,

@@ -11,6 +11,7 @@ use clearbench_sim::{SimWorld, TIMESTEP_SECS};
 use nalgebra::{DVector, Isometry3};
 
 use crate::TaskError;
+use crate::record::Recorder;
 
 /// Control ticks per second; two physics steps per tick at 240 Hz.
 pub const CONTROL_RATE_HZ: f64 = 120.0;
@@ -79,6 +80,8 @@ pub struct ArmController {
     budget_secs: f64,
     /// The hold of a closed gripper, while it holds.
     hold: Option<GripHold>,
+    /// The episode's log, sampled after every tick.
+    recorder: Option<Recorder>,
 }
 
 impl ArmController {
@@ -101,6 +104,7 @@ impl ArmController {
             model,
             budget_secs: f64::INFINITY,
             hold: None,
+            recorder: None,
         })
     }
 
@@ -108,6 +112,21 @@ impl ArmController {
     /// simulated time passes `budget_secs`: an episode never hangs.
     pub fn set_budget(&mut self, budget_secs: f64) {
         self.budget_secs = budget_secs;
+    }
+
+    /// Logs the world after every tick to `recorder` from now on.
+    pub fn set_recorder(&mut self, recorder: Option<Recorder>) {
+        self.recorder = recorder;
+    }
+
+    /// The episode's log, if it has one.
+    pub fn recorder(&mut self) -> Option<&mut Recorder> {
+        self.recorder.as_mut()
+    }
+
+    /// Takes the episode's log out, to finish it.
+    pub fn take_recorder(&mut self) -> Option<Recorder> {
+        self.recorder.take()
     }
 
     /// The gripper pose of the commanded configuration.
@@ -184,6 +203,57 @@ impl ArmController {
         Ok(())
     }
 
+    /// The commanded configuration.
+    pub fn commanded(&self) -> &DVector<f64> {
+        &self.q_command
+    }
+
+    /// Sets the commanded configuration, where the robot already is (its start in another
+    /// posture than the IK's reference).
+    pub fn set_command(&mut self, q: DVector<f64>) {
+        self.q_command = q;
+    }
+
+    /// Moves the commanded configuration to `target` in joint space over `secs`, blending
+    /// with a half cosine (at rest at both ends), stepping the world; `target` equal to the
+    /// current command holds the robot still. Returns the simulated time taken, s.
+    pub fn move_joints(
+        &mut self,
+        world: &mut SimWorld,
+        target: &DVector<f64>,
+        secs: f64,
+    ) -> Result<f64, TaskError> {
+        let dt = 1.0 / CONTROL_RATE_HZ;
+        let ticks = (secs / dt).ceil().max(1.0) as usize;
+        let from = self.q_command.clone();
+        for k in 1..=ticks {
+            if world.time_secs() > self.budget_secs {
+                return Err(TaskError::Timeout {
+                    budget_secs: self.budget_secs,
+                });
+            }
+            let blend = (1.0 - (std::f64::consts::PI * k as f64 / ticks as f64).cos()) / 2.0;
+            self.q_command = &from + (target - &from) * blend;
+            self.step(world)?;
+        }
+        Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
+    }
+
+    /// Sends the commanded configuration and steps the world through one control tick.
+    fn step(&mut self, world: &mut SimWorld) -> Result<(), TaskError> {
+        world.set_joint_command(&self.q_command)?;
+        if let Some(hold) = self.hold {
+            self.share_squeeze(world, &hold)?;
+        }
+        for _ in 0..STEPS_PER_TICK {
+            world.step();
+        }
+        if let Some(recorder) = &mut self.recorder {
+            recorder.tick(world);
+        }
+        Ok(())
+    }
+
     /// Follows `motion` tick by tick, then keeps its end pose for `settle_secs`, stepping the
     /// world. Returns the simulated time taken, s.
     pub fn follow(
@@ -201,14 +271,8 @@ impl ArmController {
                 });
             }
             let target = motion.pose_at(k as f64 * dt);
-            let q = self.tick(&target)?.clone();
-            world.set_joint_command(&q)?;
-            if let Some(hold) = self.hold {
-                self.share_squeeze(world, &hold)?;
-            }
-            for _ in 0..STEPS_PER_TICK {
-                world.step();
-            }
+            self.tick(&target)?;
+            self.step(world)?;
         }
         Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
     }

@@ -2,7 +2,7 @@
 //! into a bowl. Both perceive, plan a side grasp from the estimate, pick, and then either put
 //! the object down upright at a target or tilt it over the bowl.
 
-use clearbench_robot::fetch::{GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY};
+use clearbench_robot::fetch::{GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY, TUCK};
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
 };
@@ -15,6 +15,7 @@ use clearbench_sim::objects::{Category, ObjectModel, find_object};
 use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
+use crate::record::{EpisodeLog, EventLevel, LoggedBox, Recorder};
 use crate::{ArmController, GripHold, TaskError};
 
 /// Where the fingers close along a category's height, from the bottom: wine glasses on the
@@ -123,6 +124,9 @@ fn tilt_deg(pose: &Isometry3<f64>) -> f64 {
         .to_degrees()
 }
 
+/// How long the arm takes from tucked to ready, s.
+const RAISE_ARM_SECS: f64 = 2.5;
+
 /// How long a lifted object is held before the pick is judged, s.
 const HOLD_CHECK_SECS: f64 = 1.0;
 
@@ -187,15 +191,23 @@ struct PickFailure {
 }
 
 impl Scene {
-    /// The Fetch at its ready pose in front of the table with `objects`, placed from `seed`.
+    /// The Fetch with its arm tucked and its head looking at the table with `objects`,
+    /// placed from `seed`.
     fn new(
         doc: &UrdfDocument,
         objects: Vec<ObjectPlacement>,
         seed: u64,
         budget_secs: f64,
+        log: &EpisodeLog,
+        title: &str,
     ) -> Result<Self, TaskError> {
         let model: RobotModel = doc.model()?;
-        let ready = model.configuration_from_named(READY)?;
+        // The head looks down at the table, where the camera sees the objects. The robot
+        // looks with its arm tucked, out of the camera's view, and then raises it to the
+        // ready pose the IK works from.
+        let head = [("head_tilt_joint", crate::HEAD_TILT_RAD)];
+        let ready = model.configuration_from_named(READY.into_iter().chain(head))?;
+        let look = model.configuration_from_named(TUCK.into_iter().chain(head))?;
         // The wheels, head and bellows stay put: locking them and merging the links on fixed
         // joints makes a physics step about twice as fast.
         let simplification = RobotSimplification {
@@ -207,16 +219,18 @@ impl Scene {
             merge_fixed_links: true,
         };
         let spec = WorldSpec {
-            robot: Some((doc.clone(), ready.clone())),
+            robot: Some((doc.clone(), look.clone())),
             objects,
             simplification,
             ..Default::default()
         };
-        let world = SimWorld::new(spec, seed)?;
+        let mut world = SimWorld::new(spec, seed)?;
         let table_z = world.spec().table.as_ref().map_or(0.0, |t| t.top_z());
         let mut controller = ArmController::new(model.clone(), ready.clone())?;
         controller.set_budget(budget_secs);
         let start = controller.commanded_gripper_pose();
+        controller.set_command(look);
+        controller.set_recorder(Recorder::open(log, title, &mut world, &model)?);
         Ok(Self {
             model,
             ready,
@@ -227,10 +241,82 @@ impl Scene {
         })
     }
 
-    /// Keeps the arm still for `secs` while the world settles.
+    /// Logs a task event, if the episode is logged.
+    fn event(&mut self, level: EventLevel, text: &str) {
+        if let Some(r) = self.controller.recorder() {
+            r.event(&self.world, level, text);
+        }
+    }
+
+    /// Logs the true boxes of the objects and `estimates`, and with `camera_seed` what the
+    /// head camera sees (the scene's look drawn from the episode's seed, the sensor noise from
+    /// `camera_seed`), if the episode is logged.
+    fn log_estimates(
+        &mut self,
+        estimates: &[(&ObjectEstimate, Category)],
+        camera_seed: Option<u64>,
+    ) {
+        let look_seed = self.world.seed();
+        let Some(r) = self.controller.recorder() else {
+            return;
+        };
+        if let Some(noise_seed) = camera_seed {
+            r.look(&mut self.world, look_seed, noise_seed);
+        }
+        let boxes: Vec<LoggedBox> = estimates
+            .iter()
+            .map(|(e, category)| LoggedBox {
+                name: e.name.clone(),
+                category: *category,
+                world_from_box: e.world_from_object,
+                size_m: e.size_m,
+            })
+            .collect();
+        r.boxes(&self.world, &boxes);
+    }
+
+    /// Logs how the episode ended and completes its log files: `result` unless the log fails.
+    fn conclude<T>(
+        &mut self,
+        result: Result<T, TaskError>,
+        failure: impl Fn(&T) -> Option<String>,
+    ) -> Result<T, TaskError> {
+        let Some(mut recorder) = self.controller.take_recorder() else {
+            return result;
+        };
+        recorder.sample(&mut self.world);
+        let (level, text) = match &result {
+            Ok(o) => match failure(o) {
+                None => (EventLevel::Info, "outcome: success".to_owned()),
+                Some(f) => (EventLevel::Warning, format!("outcome: failed, {f}")),
+            },
+            Err(e) => (EventLevel::Error, format!("outcome: stopped, {e}")),
+        };
+        recorder.event(&self.world, level, &text);
+        let finished = recorder.finish();
+        let value = result?;
+        finished.map(|()| value)
+    }
+
+    /// Keeps the robot still for `secs` while the world settles.
     fn settle(&mut self, secs: f64) -> Result<(), TaskError> {
-        self.controller
-            .follow(&mut self.world, &hold(self.start, secs)?, 0.0)?;
+        let q = self.controller.commanded().clone();
+        self.controller.move_joints(&mut self.world, &q, secs)?;
+        Ok(())
+    }
+
+    /// Raises the arm from where it looked to the ready pose, in joint space: first into
+    /// the ready shape while still turned to the side (beside the robot, clear of the table),
+    /// then turned to the front at the ready height, above the objects.
+    fn raise_arm(&mut self) -> Result<(), TaskError> {
+        self.event(EventLevel::Info, "phase: raise arm");
+        let pan = self.model.dof_of("shoulder_pan_joint")?;
+        let mut beside = self.ready.clone();
+        beside[pan] = self.controller.commanded()[pan];
+        for target in [beside, self.ready.clone()] {
+            self.controller
+                .move_joints(&mut self.world, &target, RAISE_ARM_SECS / 2.0)?;
+        }
         Ok(())
     }
 
@@ -299,6 +385,7 @@ impl Scene {
         instance: &str,
         grasp: &GraspPlan,
     ) -> Result<Option<PickFailure>, TaskError> {
+        self.event(EventLevel::Info, "phase: approach");
         let (world, controller) = (&mut self.world, &mut self.controller);
         let limits = MoveLimits::default();
         controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
@@ -320,9 +407,13 @@ impl Scene {
             &CartesianMove::new(grasp.pre_grasp, grasp.grasp, &slow)?,
             0.3,
         )?;
+        self.event(EventLevel::Info, "phase: close gripper");
+        let (world, controller) = (&mut self.world, &mut self.controller);
         controller.grip(world, &GripperCommand::close(60.0)?)?;
         controller.follow(world, &hold(grasp.grasp, 0.8)?, 0.0)?;
         controller.hold_grip(GripHold::default());
+        self.event(EventLevel::Info, "phase: lift");
+        let (world, controller) = (&mut self.world, &mut self.controller);
         controller.follow(
             world,
             &CartesianMove::new(grasp.grasp, grasp.lift, &limits)?,
@@ -422,17 +513,26 @@ fn models_of(names: &[&str]) -> Result<Vec<ObjectModel>, TaskError> {
         .collect()
 }
 
+/// How an episode runs: where its pose estimates come from, its budget and its log.
+#[derive(Clone, Copy, Debug)]
+pub struct EpisodeRun<'a> {
+    /// Where the robot's object pose estimates come from.
+    pub pose_source: &'a PoseSource,
+    /// Simulated time after which the episode fails with [`TaskError::Timeout`], s.
+    pub budget_secs: f64,
+    /// Where the episode is logged.
+    pub log: &'a EpisodeLog,
+}
+
 /// Runs one pick-and-place of `instance` among `distractors`, placed by `seed`, to
-/// `place_xy` on the table, with poses from `pose_source`; fails with
-/// [`TaskError::Timeout`] past `budget_secs` of simulated time.
+/// `place_xy` on the table, as `run` says.
 pub fn pick_and_place(
     doc: &UrdfDocument,
     instance: &str,
     distractors: &[String],
     seed: u64,
     place_xy: [f64; 2],
-    pose_source: &PoseSource,
-    budget_secs: f64,
+    run: &EpisodeRun,
 ) -> Result<PickPlaceOutcome, TaskError> {
     let names: Vec<&str> = std::iter::once(instance)
         .chain(distractors.iter().map(String::as_str))
@@ -455,7 +555,32 @@ pub fn pick_and_place(
             world_from_object: Some(pose),
         })
         .collect();
-    let mut scene = Scene::new(doc, placements, seed, budget_secs)?;
+    let title = format!("pick-place {instance} seed {seed}");
+    let mut scene = Scene::new(doc, placements, seed, run.budget_secs, run.log, &title)?;
+    let result = pick_and_place_in(
+        &mut scene,
+        instance,
+        distractors,
+        seed,
+        place_xy,
+        run.pose_source,
+        &models,
+    );
+    scene.conclude(result, |o| o.failure.clone())
+}
+
+/// [`pick_and_place`] in its built scene.
+fn pick_and_place_in(
+    scene: &mut Scene,
+    instance: &str,
+    distractors: &[String],
+    seed: u64,
+    place_xy: [f64; 2],
+    pose_source: &PoseSource,
+    models: &[ObjectModel],
+) -> Result<PickPlaceOutcome, TaskError> {
+    let table_z = scene.table_z;
+    scene.event(EventLevel::Info, "phase: settle");
     scene.settle(0.3)?;
     let mut obstacles = Vec::new();
     for (k, name) in distractors.iter().enumerate() {
@@ -465,6 +590,15 @@ pub fn pick_and_place(
     let tallest = models[1..].iter().map(|m| m.size()[2]).fold(0.0, f64::max);
     let object = scene.world.objects()[instance].clone();
     let (estimate, pose_error) = scene.estimate(instance, pose_source, seed)?;
+    scene.event(EventLevel::Info, "phase: perceive");
+    let category_of = |e: &ObjectEstimate| scene.world.objects()[&e.name].spec.category;
+    let seen: Vec<(ObjectEstimate, Category)> = std::iter::once(&estimate)
+        .chain(&obstacles)
+        .map(|e| (e.clone(), category_of(e)))
+        .collect();
+    let seen: Vec<(&ObjectEstimate, Category)> = seen.iter().map(|(e, c)| (e, *c)).collect();
+    scene.log_estimates(&seen, Some(seed));
+    scene.raise_arm()?;
     let failed = |scene: &Scene, failure: String, tilt_deg: f64| PickPlaceOutcome {
         pose_error,
         pick_success: false,
@@ -478,11 +612,11 @@ pub fn pick_and_place(
         Ok(g) => g,
         Err(e) => {
             let tilt = tilt_deg(&estimate.world_from_object);
-            return Ok(failed(&scene, e.to_string(), tilt));
+            return Ok(failed(scene, e.to_string(), tilt));
         }
     };
     if let Some(PickFailure { failure, tilt_deg }) = scene.pick(instance, &grasp)? {
-        return Ok(failed(&scene, failure, tilt_deg));
+        return Ok(failed(scene, failure, tilt_deg));
     }
     // Look at the object in the hand again before carrying it: it may have shifted between
     // the fingers.
@@ -494,6 +628,14 @@ pub fn pick_and_place(
         Ok::<(), TaskError>(())
     };
     look_in_hand(&mut scene.world, &mut grasp, 0)?;
+    scene.event(EventLevel::Info, "phase: look in hand");
+    let in_hand = ObjectEstimate {
+        world_from_object: scene.world.link_pose(GRIPPER_LINK)? * grasp.gripper_from_object,
+        ..estimate.clone()
+    };
+    // The raised elbow fills the head camera's view here: the boxes only.
+    scene.log_estimates(&[(&in_hand, object.spec.category)], None);
+    scene.event(EventLevel::Info, "phase: carry");
 
     // Place upright at the target, release, retreat.
     let (world, controller) = (&mut scene.world, &mut scene.controller);
@@ -518,6 +660,8 @@ pub fn pick_and_place(
         }
     }
     controller.follow(world, &hold(place.pre_place, 0.2)?, 0.0)?;
+    scene.event(EventLevel::Info, "phase: place");
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.follow(
         world,
         &CartesianMove::new(place.pre_place, place.place, &limits)?,
@@ -526,8 +670,12 @@ pub fn pick_and_place(
     // Ease the squeeze before opening, so that the fingers let go of the object gently.
     controller.hold_grip(GripHold::light());
     controller.follow(world, &hold(place.place, 0.3)?, 0.0)?;
+    scene.event(EventLevel::Info, "phase: release");
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
     controller.follow(world, &hold(place.place, 0.8)?, 0.0)?;
+    scene.event(EventLevel::Info, "phase: retreat");
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.follow(
         world,
         &CartesianMove::new(place.place, place.retreat, &limits)?,
@@ -602,15 +750,13 @@ fn pour_layout(
 
 /// Runs one pouring episode: `cup` filled with [`POUR_SPHERES`] water spheres and `bowl`,
 /// placed by `seed`; the robot picks the cup, holds it upright above the bowl, tilts it,
-/// waits for the water and turns it upright again. Poses come from `pose_source`; fails with
-/// [`TaskError::Timeout`] past `budget_secs` of simulated time.
+/// waits for the water and turns it upright again, as `run` says.
 pub fn pour(
     doc: &UrdfDocument,
     cup: &str,
     bowl: &str,
     seed: u64,
-    pose_source: &PoseSource,
-    budget_secs: f64,
+    run: &EpisodeRun,
 ) -> Result<PourOutcome, TaskError> {
     let mut models = models_of(&[cup, bowl])?.into_iter();
     let (Some(cup_model), Some(bowl_model)) = (models.next(), models.next()) else {
@@ -626,14 +772,50 @@ pub fn pour(
             world_from_object: Some(pose),
         })
         .collect();
-    let mut scene = Scene::new(doc, placements, seed, budget_secs)?;
+    let title = format!("pour {cup} into {bowl} seed {seed}");
+    let mut scene = Scene::new(doc, placements, seed, run.budget_secs, run.log, &title)?;
+    let result = pour_in(
+        &mut scene,
+        cup,
+        bowl,
+        seed,
+        run.pose_source,
+        &cup_model,
+        &bowl_model,
+    );
+    scene.conclude(result, |o| o.failure.clone())
+}
+
+/// [`pour`] in its built scene.
+fn pour_in(
+    scene: &mut Scene,
+    cup: &str,
+    bowl: &str,
+    seed: u64,
+    pose_source: &PoseSource,
+    cup_model: &ObjectModel,
+    bowl_model: &ObjectModel,
+) -> Result<PourOutcome, TaskError> {
+    scene.event(EventLevel::Info, "phase: settle");
     scene.settle(0.1)?;
     let water = scene
         .world
         .add_liquid(cup, POUR_SPHERES, POUR_SPHERE_RADIUS_M, seed)?;
+    if let Some(r) = scene.controller.recorder() {
+        r.add_water(&water, POUR_SPHERE_RADIUS_M, &mut scene.world);
+    }
     scene.settle(0.6)?;
     let (cup_estimate, pose_error) = scene.estimate(cup, pose_source, seed)?;
     let (bowl_estimate, _) = scene.estimate(bowl, pose_source, seed ^ 0xb0_71)?;
+    scene.event(EventLevel::Info, "phase: perceive");
+    scene.log_estimates(
+        &[
+            (&cup_estimate, cup_model.spec.category),
+            (&bowl_estimate, bowl_model.spec.category),
+        ],
+        Some(seed),
+    );
+    scene.raise_arm()?;
     let in_bowl = |scene: &Scene| -> Result<f64, TaskError> {
         let world_from_bowl = scene.world.body_pose(bowl)?;
         let mut inside = 0;
@@ -667,10 +849,10 @@ pub fn pour(
         std::slice::from_ref(&bowl_estimate),
     ) {
         Ok(g) => g,
-        Err(e) => return failed(&scene, e.to_string()),
+        Err(e) => return failed(scene, e.to_string()),
     };
     if let Some(PickFailure { failure, .. }) = scene.pick(cup, &grasp)? {
-        return failed(&scene, failure);
+        return failed(scene, failure);
     }
     let plan = plan_pour(
         &grasp,
@@ -680,21 +862,26 @@ pub fn pour(
         POUR_CLEARANCE_M,
         POUR_TILT_RAD,
     );
-    let (world, controller) = (&mut scene.world, &mut scene.controller);
     // Carry gently, so that the water does not slosh out, then tilt about the lip.
     let carry = MoveLimits {
         max_speed_m_s: 0.1,
         max_accel_m_s2: 0.25,
         ..MoveLimits::default()
     };
+    scene.event(EventLevel::Info, "phase: carry");
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.follow(
         world,
         &CartesianMove::new(grasp.lift, plan.above, &carry)?,
         0.5,
     )?;
+    scene.event(EventLevel::Info, "phase: pour");
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.follow(world, &plan.tilt(0.0, plan.tilt_rad, &carry), 2.0)?;
+    scene.event(EventLevel::Info, "phase: upright");
+    let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.follow(world, &plan.tilt(plan.tilt_rad, 0.0, &carry), 1.0)?;
-    let fraction = in_bowl(&scene)?;
+    let fraction = in_bowl(scene)?;
     let pour_success = fraction >= POUR_SUCCESS_FRACTION;
     Ok(PourOutcome {
         pose_error,

@@ -24,14 +24,16 @@ mod demo;
 mod episode;
 mod error;
 mod objects_info;
+pub mod record;
 mod render_cmd;
 mod simulate;
 mod stage1_cmd;
 mod urdf_info;
+mod view_cmd;
 
 pub use bench::{
     BenchOptions, BenchTask, EpisodeResult, PLACE_TARGET_XY, Rate, bench, merge_results,
-    parse_shard, results_table,
+    parse_shard, results_table, run_one,
 };
 pub use chart::{ChartBin, ChartData, FONT_CANDIDATES, chart_data, draw_chart};
 pub use control::{ArmController, CONTROL_RATE_HZ, GripHold};
@@ -40,8 +42,8 @@ pub use dataset_cmd::{
 };
 pub use demo::{ReachResult, demo_reach};
 pub use episode::{
-    POUR_SPHERES, POUR_SUCCESS_FRACTION, PickPlaceOutcome, PoseError, PoseSource, PourOutcome,
-    pick_and_place, pour,
+    EpisodeRun, POUR_SPHERES, POUR_SUCCESS_FRACTION, PickPlaceOutcome, PoseError, PoseSource,
+    PourOutcome, pick_and_place, pour,
 };
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
@@ -54,3 +56,4 @@ pub use stage1_cmd::{
     train_stage1,
 };
 pub use urdf_info::{UrdfReport, parse_joint_values, urdf_report};
+pub use view_cmd::{ReplaySummary, ViewTarget, replay_mcap, rerun_on_path};

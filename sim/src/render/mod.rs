@@ -15,7 +15,7 @@ pub use camera::{
     CameraSpec, DepthProfile, FLYING_PIXEL_JUMP_M, FLYING_PIXEL_PROBABILITY, L515_PASS_THROUGH,
     L515_QUANTUM_M, L515_SPECULAR_PEAK, MAX_RANGE_M, l515_sigma_m,
 };
-pub use scene::{Light, ObjectInfo, RenderScene, Surface, Texture};
+pub use scene::{Light, LinkMesh, ObjectInfo, RenderScene, Surface, Texture, robot_visual_meshes};
 
 use nalgebra::{Isometry3, Vector3};
 use rapier3d::math::Vector as Vec3;

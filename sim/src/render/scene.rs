@@ -269,6 +269,89 @@ fn urdf_pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
+/// One `<visual>` of a URDF link: its pose in the link, geometry and colour.
+struct LinkVisual<'a> {
+    link: &'a str,
+    link_from_visual: Isometry3<f64>,
+    geometry: &'a Geometry,
+    albedo: [f32; 3],
+}
+
+/// Every visual of `doc`'s links, coloured by its own material or the named one of the
+/// robot's materials, grey otherwise.
+fn link_visuals(doc: &clearbench_robot::UrdfDocument) -> Vec<LinkVisual<'_>> {
+    let colours: std::collections::HashMap<&str, [f32; 3]> = doc
+        .robot
+        .materials
+        .iter()
+        .filter_map(|m| {
+            let [r, g, b, _] = m.color.as_ref()?.rgba.0;
+            Some((m.name.as_str(), [r as f32, g as f32, b as f32]))
+        })
+        .collect();
+    let mut visuals = Vec::new();
+    for link in &doc.robot.links {
+        for visual in &link.visual {
+            let albedo = visual
+                .material
+                .as_ref()
+                .and_then(|m| {
+                    m.color
+                        .as_ref()
+                        .map(|c| [c.rgba.0[0] as f32, c.rgba.0[1] as f32, c.rgba.0[2] as f32])
+                        .or_else(|| colours.get(m.name.as_str()).copied())
+                })
+                .unwrap_or([0.6, 0.6, 0.6]);
+            visuals.push(LinkVisual {
+                link: &link.name,
+                link_from_visual: urdf_pose(&visual.origin),
+                geometry: &visual.geometry,
+                albedo,
+            });
+        }
+    }
+    visuals
+}
+
+/// The visual geometry of one robot link in the link's frame, as the renderer sees it: for
+/// viewers and logs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkMesh {
+    /// The link.
+    pub link: String,
+    /// Vertex positions in the link frame, m.
+    pub vertices: Vec<[f32; 3]>,
+    /// Triangles as vertex indices, counter-clockwise from outside.
+    pub triangles: Vec<[u32; 3]>,
+    /// Linear RGB colour.
+    pub albedo: [f32; 3],
+}
+
+/// One [`LinkMesh`] per visual of `doc`'s links (primitives tessellated; mesh files, which the
+/// renderer skips, are skipped here too).
+pub fn robot_visual_meshes(doc: &clearbench_robot::UrdfDocument) -> Vec<LinkMesh> {
+    link_visuals(doc)
+        .into_iter()
+        .filter_map(|visual| {
+            let mut b = Builder::default();
+            b.geometry(&visual.link_from_visual, visual.geometry, 0);
+            (!b.triangles.is_empty()).then(|| LinkMesh {
+                link: visual.link.to_owned(),
+                vertices: b
+                    .triangles
+                    .iter()
+                    .flatten()
+                    .map(|p| [p.x, p.y, p.z])
+                    .collect(),
+                triangles: (0..b.triangles.len() as u32)
+                    .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
+                    .collect(),
+                albedo: visual.albedo,
+            })
+        })
+        .collect()
+}
+
 impl RenderScene {
     /// Collects the world's current geometry: floor, table, robot links (URDF visual
     /// primitives) and objects; `look_seed` draws the table texture, light and tint.
@@ -312,46 +395,18 @@ impl RenderScene {
         }
 
         if let Some((doc, _)) = world.spec().robot.clone() {
-            let colours: std::collections::HashMap<String, [f32; 3]> = doc
-                .robot
-                .materials
-                .iter()
-                .filter_map(|m| {
-                    m.color.as_ref().map(|c| {
-                        let [r, g, bl, _] = c.rgba.0;
-                        (m.name.clone(), [r as f32, g as f32, bl as f32])
-                    })
-                })
-                .collect();
-            for link in &doc.robot.links {
-                if link.visual.is_empty() {
-                    continue;
-                }
-                let world_from_link = world.link_pose(&link.name)?;
-                for visual in &link.visual {
-                    let albedo = visual
-                        .material
-                        .as_ref()
-                        .and_then(|m| {
-                            m.color
-                                .as_ref()
-                                .map(|c| {
-                                    [c.rgba.0[0] as f32, c.rgba.0[1] as f32, c.rgba.0[2] as f32]
-                                })
-                                .or_else(|| colours.get(&m.name).copied())
-                        })
-                        .unwrap_or([0.6, 0.6, 0.6]);
-                    let s = b.surface(Surface::Opaque {
-                        albedo,
-                        texture: Texture::Plain,
-                        specular: 0.3,
-                    });
-                    b.geometry(
-                        &(world_from_link * urdf_pose(&visual.origin)),
-                        &visual.geometry,
-                        s,
-                    );
-                }
+            for visual in link_visuals(&doc) {
+                let world_from_link = world.link_pose(visual.link)?;
+                let s = b.surface(Surface::Opaque {
+                    albedo: visual.albedo,
+                    texture: Texture::Plain,
+                    specular: 0.3,
+                });
+                b.geometry(
+                    &(world_from_link * visual.link_from_visual),
+                    visual.geometry,
+                    s,
+                );
             }
         }
 
