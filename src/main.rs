@@ -15,8 +15,8 @@ use clearbench_tasks::{
     BenchOptions, BenchTask, EpisodeResult, PoseSource, RenderOptions, SimulateOptions, ViewTarget,
     bench, default_fetch_urdf, default_stage1_weights, demo_reach, eval_depth, evaluation_json,
     evaluation_table, export_meshes, merge_results, objects_table, parse_joint_values, parse_shard,
-    render_scene, replay_mcap, rerun_on_path, results_table, run_one, simulate, train_stage1,
-    urdf_report, write_frame,
+    render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one, simulate,
+    train_stage1, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -474,11 +474,11 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             let viewer = rerun_on_path();
             if spawn && viewer.is_none() {
                 return Err(clearbench_tasks::TaskError::Usage(
-                    "--spawn: no `rerun` on PATH (install the viewer with `pip install rerun-sdk` or `cargo install rerun-cli`)".into(),
+                    "--spawn: no `rerun` on PATH (install the viewer with `pip install rerun-sdk==0.36.*`)".into(),
                 ));
             }
             let default_out = match (&file, task) {
-                (Some(file), _) => file.with_extension("rrd"),
+                (Some(file), _) => file.with_extension("replay.rrd"),
                 (None, _) => PathBuf::from(format!("out/view/episode-{episode:05}.rrd")),
             };
             let target = match (out, viewer.is_some()) {
@@ -528,8 +528,9 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 ViewTarget::File(out) => {
                     println!("recording: {}", out.display());
                     println!(
-                        "open it with `rerun {}` (viewer: `pip install rerun-sdk` or `cargo install rerun-cli`)",
-                        out.display()
+                        "open it with `rerun {} {}` (the viewer: `pip install rerun-sdk==0.36.*`)",
+                        out.display(),
+                        rerun_layout().display()
                     );
                 }
             }

@@ -1,6 +1,6 @@
 //! Episode logs read back: the MCAP's channels, schemas and message counts (mcap crate
 //! reader), the `.rrd`'s entity paths (Rerun's decoder), `view` replaying an MCAP into a
-//! recording, an MCAP of a process killed mid-episode, and `view` of bad files.
+//! recording, an MCAP of a process killed mid-episode, and bad input to `view` and `episode`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::BufReader;
@@ -103,8 +103,7 @@ fn expected_entities(instance: &str) -> Vec<String> {
         "world/camera/completed_points",
         "world/boxes/truth",
         "world/boxes/estimate",
-        "joints/shoulder_pan_joint",
-        "joints/torso_lift_joint",
+        "joints",
         "gripper/width_m",
         "events",
     ]
@@ -406,7 +405,7 @@ fn an_mcap_of_a_killed_episode_is_readable_up_to_its_last_chunk() -> Result<()> 
 }
 
 #[test]
-fn view_of_a_missing_or_foreign_file_is_one_error_line() -> Result<()> {
+fn bad_files_and_flags_of_view_and_episode_are_one_error_line() -> Result<()> {
     let dir = scratch("bad");
     let text = dir.join("notes.mcap");
     std::fs::write(&text, "not an mcap file\n")?;
@@ -427,6 +426,23 @@ fn view_of_a_missing_or_foreign_file_is_one_error_line() -> Result<()> {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(stderr.contains(says), "{stderr}");
         assert!(stderr.contains(&*file.to_string_lossy()), "{stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    }
+    // `episode` with an index past the list, or a log it cannot write.
+    for (args, says) in [
+        (
+            vec!["episode", "pick-place", "--episodes", "1", "--episode", "7"],
+            "--episode 7",
+        ),
+        (
+            vec!["episode", "pick-place", "--mcap", "/proc/clearbench/e.mcap"],
+            "/proc/clearbench/e.mcap",
+        ),
+    ] {
+        let out = clearbench().args(&args).output()?;
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(says), "{stderr}");
         assert_eq!(stderr.lines().count(), 1, "{stderr}");
     }
     let _ = std::fs::remove_dir_all(&dir);

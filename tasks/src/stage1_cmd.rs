@@ -19,6 +19,11 @@ pub fn default_stage1_weights() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage1")
 }
 
+/// The Rerun viewer layout for episode recordings, `assets/rerun/episode.rbl`.
+pub fn rerun_layout() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/rerun/episode.rbl")
+}
+
 fn bar(len: usize, template: &str) -> ProgressBar {
     let bar = ProgressBar::new(len as u64);
     bar.set_style(

@@ -8,7 +8,8 @@
 //!   `depth` (raw sensor depth, m); `world/camera/points` the sensor's point cloud and
 //!   `world/camera/completed_points` TransNet stage 1's completed depth of the objects;
 //! - `world/boxes/truth` (white) and `world/boxes/estimate` (coloured by category);
-//! - `joints/JOINT` and `gripper/width_m` as time series; `events` as a text log.
+//! - `joints` (one series per joint, rad or m) and `gripper/width_m` as time series;
+//!   `events` as a text log.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -16,7 +17,7 @@ use std::path::Path;
 use nalgebra::Isometry3;
 use rerun::{
     Boxes3D, Color, DepthImage, Image, Mesh3D, Pinhole, Points3D, Quaternion, RecordingStream,
-    Scalars, TextLog, TimeColumn, Transform3D, ViewCoordinates,
+    Scalars, SeriesLines, TextLog, TimeColumn, Transform3D, ViewCoordinates,
 };
 
 use super::{CameraShot, EventLevel, LoggedBox, Sink, Snapshot, StaticScene, category_colour};
@@ -35,8 +36,8 @@ struct Series {
     times: Vec<f64>,
     /// Per entity path: translations and rotations.
     transforms: BTreeMap<String, (Vec<[f32; 3]>, Vec<Quaternion>)>,
-    /// Per entity path: values.
-    scalars: BTreeMap<String, Vec<f64>>,
+    /// Per entity path: the values of each sample, one series per value.
+    scalars: BTreeMap<String, Vec<Vec<f64>>>,
 }
 
 /// One link's merged visual meshes: vertices, triangles, vertex colours.
@@ -48,6 +49,8 @@ pub struct RrdSink {
     /// Entity path of each logged frame name.
     paths: BTreeMap<String, String>,
     series: Series,
+    /// Whether the joint plot's series names are logged.
+    joint_names_logged: bool,
     path: String,
 }
 
@@ -100,6 +103,7 @@ impl RrdSink {
             stream: Some(stream),
             paths: BTreeMap::new(),
             series: Series::default(),
+            joint_names_logged: false,
             path: shown,
         })
     }
@@ -115,6 +119,7 @@ impl RrdSink {
             stream: Some(stream),
             paths: BTreeMap::new(),
             series: Series::default(),
+            joint_names_logged: false,
             path: "the Rerun viewer".into(),
         })
     }
@@ -149,9 +154,10 @@ impl RrdSink {
                 .send_columns(entity, times(), columns)
                 .map_err(|x| e(&x))?;
         }
-        for (entity, values) in series.scalars {
-            let columns = Scalars::new(values)
-                .columns_of_unit_batches()
+        for (entity, samples) in series.scalars {
+            let lengths: Vec<usize> = samples.iter().map(Vec::len).collect();
+            let columns = Scalars::new(samples.into_iter().flatten())
+                .columns(lengths)
                 .map_err(|x| e(&x))?;
             stream
                 .send_columns(entity, times(), columns)
@@ -243,18 +249,24 @@ impl Sink for RrdSink {
                 ]));
             }
         }
-        for (name, q, _) in &s.joints {
-            series
-                .scalars
-                .entry(format!("joints/{name}"))
-                .or_default()
-                .push(*q);
+        if !s.joints.is_empty() && !self.joint_names_logged {
+            let names: Vec<String> = s.joints.iter().map(|(n, _, _)| n.clone()).collect();
+            self.stream()?
+                .log_static("joints", &SeriesLines::new().with_names(names))
+                .map_err(|x| rerun_error(&self.path, x))?;
+            self.joint_names_logged = true;
         }
+        let series = &mut self.series;
+        series
+            .scalars
+            .entry("joints".into())
+            .or_default()
+            .push(s.joints.iter().map(|(_, q, _)| *q).collect());
         series
             .scalars
             .entry("gripper/width_m".into())
             .or_default()
-            .push(s.gripper_width_m);
+            .push(vec![s.gripper_width_m]);
         if series.times.len() >= SAMPLES_PER_BATCH {
             self.send_series()?;
         }
