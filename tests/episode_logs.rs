@@ -448,3 +448,55 @@ fn bad_files_and_flags_of_view_and_episode_are_one_error_line() -> Result<()> {
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }
+
+#[test]
+fn a_recorder_dropped_by_a_panic_leaves_a_finished_mcap() -> Result<()> {
+    use clearbench_robot::{PackagePath, UrdfDocument};
+    use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
+    use clearbench_tasks::record::Recorder;
+
+    let dir = scratch("panic");
+    let mcap = dir.join("panic.mcap");
+    let doc = UrdfDocument::load(
+        &clearbench_tasks::default_fetch_urdf(),
+        &PackagePath::default(),
+    )?;
+    let model = doc.model()?;
+    let spec = WorldSpec {
+        robot: Some((doc, model.zero_configuration())),
+        objects: vec![ObjectPlacement {
+            instance: "water_cup_09".into(),
+            world_from_object: None,
+        }],
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(spec, 2)?;
+    let log = EpisodeLog {
+        mcap: Some(mcap.clone()),
+        ..EpisodeLog::none()
+    };
+    let recorder =
+        Recorder::open(&log, "panicking episode", &mut world, &model)?.ok_or("no recorder")?;
+    let unwound = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+        let mut recorder = recorder;
+        for _ in 0..24 {
+            world.step();
+            recorder.tick(&mut world);
+        }
+        panic!("an episode's bug");
+    }));
+    assert!(unwound.is_err());
+    // The file has its summary and footer, and the last event says what happened.
+    let channels = mcap_channels(&mcap)?;
+    assert!(channels["/tf"].1 >= 2, "{channels:?}");
+    let events: Vec<String> = messages::<foxglove::messages::Log>(&mcap, "/events")?
+        .into_iter()
+        .map(|(_, l)| l.message)
+        .collect();
+    assert_eq!(
+        events.last().map(String::as_str),
+        Some("the episode panicked")
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
