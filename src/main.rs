@@ -223,8 +223,9 @@ enum Command {
         /// Spawn the Rerun viewer (an error when `rerun` is not on PATH).
         #[arg(long, conflicts_with = "out")]
         spawn: bool,
-        /// Write the recording to this .rrd instead of spawning the viewer (default: beside
-        /// the MCAP file, or out/view/ for `--task`).
+        /// Write the recording to this .rrd instead of spawning the viewer (default when
+        /// `rerun` is not on PATH: FILE.replay.rrd beside the MCAP, or
+        /// out/view/episode-K.rrd for `--task`).
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
         /// Replay what a truncated MCAP (an episode killed mid-way) holds before the cut.
