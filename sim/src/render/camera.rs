@@ -68,6 +68,19 @@ impl CameraSpec {
         Ok(())
     }
 
+    /// This camera with its resolution and intrinsics scaled by `scale`: the same field of
+    /// view at another resolution.
+    pub fn scaled(&self, scale: f64) -> Self {
+        Self {
+            width_px: ((self.width_px as f64 * scale).round() as u32).max(1),
+            height_px: ((self.height_px as f64 * scale).round() as u32).max(1),
+            fx: self.fx * scale,
+            fy: self.fy * scale,
+            cx: self.cx * scale,
+            cy: self.cy * scale,
+        }
+    }
+
     /// The 3×3 intrinsic matrix `K`, row-major.
     pub fn k(&self) -> [[f64; 3]; 3] {
         [

@@ -395,8 +395,17 @@ impl RenderScene {
         }
 
         if let Some((doc, _)) = world.spec().robot.clone() {
+            // Visuals come link by link: one pose per link.
+            let mut link_pose: Option<(&str, Isometry3<f64>)> = None;
             for visual in link_visuals(&doc) {
-                let world_from_link = world.link_pose(visual.link)?;
+                let world_from_link = match link_pose {
+                    Some((link, pose)) if link == visual.link => pose,
+                    _ => {
+                        let pose = world.link_pose(visual.link)?;
+                        link_pose = Some((visual.link, pose));
+                        pose
+                    }
+                };
                 let s = b.surface(Surface::Opaque {
                     albedo: visual.albedo,
                     texture: Texture::Plain,
