@@ -478,9 +478,9 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                     "--spawn: no `rerun` on PATH (install the viewer with `pip install rerun-sdk==0.36.*`)".into(),
                 ));
             }
-            let default_out = match (&file, task) {
-                (Some(file), _) => file.with_extension("replay.rrd"),
-                (None, _) => PathBuf::from(format!("out/view/episode-{episode:05}.rrd")),
+            let default_out = match &file {
+                Some(file) => file.with_extension("replay.rrd"),
+                None => PathBuf::from(format!("out/view/episode-{episode:05}.rrd")),
             };
             let target = match (out, viewer.is_some()) {
                 (Some(out), _) => ViewTarget::File(out),

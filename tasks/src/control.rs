@@ -227,11 +227,6 @@ impl ArmController {
         let ticks = (secs / dt).ceil().max(1.0) as usize;
         let from = self.q_command.clone();
         for k in 1..=ticks {
-            if world.time_secs() > self.budget_secs {
-                return Err(TaskError::Timeout {
-                    budget_secs: self.budget_secs,
-                });
-            }
             let blend = (1.0 - (std::f64::consts::PI * k as f64 / ticks as f64).cos()) / 2.0;
             self.q_command = &from + (target - &from) * blend;
             self.step(world)?;
@@ -239,8 +234,14 @@ impl ArmController {
         Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
     }
 
-    /// Sends the commanded configuration and steps the world through one control tick.
+    /// Sends the commanded configuration and steps the world through one control tick; a
+    /// [`TaskError::Timeout`] once the world's time is past the budget.
     fn step(&mut self, world: &mut SimWorld) -> Result<(), TaskError> {
+        if world.time_secs() > self.budget_secs {
+            return Err(TaskError::Timeout {
+                budget_secs: self.budget_secs,
+            });
+        }
         world.set_joint_command(&self.q_command)?;
         if let Some(hold) = self.hold {
             self.share_squeeze(world, &hold)?;
@@ -265,11 +266,6 @@ impl ArmController {
         let dt = 1.0 / CONTROL_RATE_HZ;
         let ticks = ((motion.duration_secs() + settle_secs) / dt).ceil() as usize;
         for k in 0..ticks {
-            if world.time_secs() > self.budget_secs {
-                return Err(TaskError::Timeout {
-                    budget_secs: self.budget_secs,
-                });
-            }
             let target = motion.pose_at(k as f64 * dt);
             self.tick(&target)?;
             self.step(world)?;

@@ -17,7 +17,7 @@ use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 use crate::TaskError;
 use crate::record::{
     CAMERA_FRAME, CATEGORY_KEY, CameraShot, EventLevel, LoggedBox, LoggedObject, RrdSink, Sink,
-    Snapshot, StaticScene,
+    Snapshot, StaticScene, gripper_width_m,
 };
 
 /// Where a replay goes.
@@ -143,7 +143,7 @@ fn mesh_of(entity: &SceneEntity) -> (Vec<[f32; 3]>, Vec<[u32; 3]>, [f32; 3]) {
 }
 
 /// The static scene of the episode's first `/scene` message.
-fn static_scene(update: &SceneUpdate, title: String) -> StaticScene {
+fn static_scene(update: &SceneUpdate) -> StaticScene {
     let mut links = Vec::new();
     let mut objects = Vec::new();
     let mut table = None;
@@ -178,10 +178,10 @@ fn static_scene(update: &SceneUpdate, title: String) -> StaticScene {
         }
     }
     StaticScene {
-        title,
         links,
         objects,
         table,
+        joints: Vec::new(),
     }
 }
 
@@ -227,17 +227,18 @@ pub fn replay_mcap(
     let bad = |e: String| TaskError::Usage(format!("{shown}: {e}"));
     let first_scene = records
         .iter()
-        .find(|r| r.topic == "/scene")
+        .position(|r| r.topic == "/scene")
         .ok_or_else(|| bad("no /scene message: not a clearbench episode log".into()))?;
     let title = records
         .iter()
         .find(|r| r.topic == "/events")
         .and_then(|r| decode::<Log>(r).ok())
         .map_or_else(|| shown.clone(), |log| log.message);
-    let scene = static_scene(
-        &decode::<SceneUpdate>(first_scene).map_err(bad)?,
-        title.clone(),
-    );
+    let mut scene = static_scene(&decode::<SceneUpdate>(&records[first_scene]).map_err(bad)?);
+    if let Some(first) = records.iter().find(|r| r.topic == "/joint_states") {
+        let joints: JointStates = decode(first).map_err(bad)?;
+        scene.joints = joints.joints.into_iter().map(|j| j.name).collect();
+    }
     let mut sink = match target {
         ViewTarget::Spawn => RrdSink::spawn(&title)?,
         ViewTarget::File(out) => RrdSink::create(out, &title)?,
@@ -259,19 +260,12 @@ pub fn replay_mcap(
     let mut estimates: BTreeMap<String, LoggedBox> = BTreeMap::new();
     let mut truths: Vec<LoggedBox> = Vec::new();
     let flush = |pending: &mut Option<Snapshot>, sink: &mut RrdSink| -> Result<(), TaskError> {
-        if let Some(mut s) = pending.take() {
-            let finger = |name: &str| s.frames.iter().find(|(n, _)| n == name).map(|(_, p)| *p);
-            if let (Some(r), Some(l)) = (
-                finger("r_gripper_finger_link"),
-                finger("l_gripper_finger_link"),
-            ) {
-                s.gripper_width_m = (r.translation.vector - l.translation.vector).norm();
-            }
+        if let Some(s) = pending.take() {
             sink.snapshot(&s).map_err(bad)?;
         }
         Ok(())
     };
-    for record in &records {
+    for (k, record) in records.iter().enumerate() {
         summary.messages += 1;
         summary.end_secs = summary.end_secs.max(secs(record.nanos));
         let t = secs(record.nanos);
@@ -298,9 +292,9 @@ pub fn replay_mcap(
                 flush(&mut pending, &mut sink)?;
                 pending = Some(Snapshot {
                     time_secs: t,
+                    gripper_width_m: gripper_width_m(&frames),
                     frames,
                     joints: Vec::new(),
-                    gripper_width_m: 0.0,
                     water: Vec::new(),
                     water_radius_m,
                 });
@@ -321,7 +315,8 @@ pub fn replay_mcap(
                         .collect();
                 }
             }
-            "/scene" if record.nanos > 0 || pending.is_some() => {
+            // The first is the static scene, replayed above; later ones carry the water.
+            "/scene" if k != first_scene => {
                 let update: SceneUpdate = decode(record).map_err(bad)?;
                 for entity in update.entities.iter().filter(|e| e.id == "water") {
                     let water: Vec<Point3<f64>> = entity
@@ -374,9 +369,7 @@ pub fn replay_mcap(
                     4 | 5 => EventLevel::Error,
                     _ => EventLevel::Info,
                 };
-                if log.message != title {
-                    sink.event(t, level, &log.message).map_err(bad)?;
-                }
+                sink.event(t, level, &log.message).map_err(bad)?;
             }
             _ => {}
         }

@@ -350,8 +350,7 @@ impl Sink for McapSink {
                 deletions: vec![],
                 entities,
             },
-        )?;
-        self.event(0.0, EventLevel::Info, &scene.title)
+        )
     }
 
     fn snapshot(&mut self, s: &Snapshot) -> Result<(), String> {

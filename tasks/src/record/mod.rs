@@ -119,14 +119,14 @@ pub struct LoggedObject {
 /// What does not move: the robot's link meshes, the objects' meshes, the table.
 #[derive(Clone, Debug)]
 pub struct StaticScene {
-    /// Title of the episode, e.g. `pick-place water_cup_09 seed 0`.
-    pub title: String,
     /// Visual meshes of the robot's links, in their link frames.
     pub links: Vec<LinkMesh>,
     /// The glass objects.
     pub objects: Vec<LoggedObject>,
     /// The table, if any.
     pub table: Option<TableSpec>,
+    /// The robot's joints in the order of every [`Snapshot::joints`].
+    pub joints: Vec<String>,
 }
 
 /// The world at one instant.
@@ -138,7 +138,7 @@ pub struct Snapshot {
     pub frames: Vec<(String, Isometry3<f64>)>,
     /// Joint names, positions (rad or m) and velocities.
     pub joints: Vec<(String, f64, f64)>,
-    /// Distance between the finger pads, m.
+    /// Distance between the two finger links, m.
     pub gripper_width_m: f64,
     /// Centres of the water spheres, m.
     pub water: Vec<Point3<f64>>,
@@ -221,6 +221,16 @@ pub fn category_colour(category: Category) -> [u8; 3] {
 /// The robot's two finger links.
 const FINGER_LINKS: [&str; 2] = ["r_gripper_finger_link", "l_gripper_finger_link"];
 
+/// Distance between the finger links in `frames` (`world_from_frame` by name), m; 0 when
+/// either is missing.
+pub fn gripper_width_m(frames: &[(String, Isometry3<f64>)]) -> f64 {
+    let find = |link: &str| frames.iter().find(|(n, _)| n == link).map(|(_, p)| p);
+    match FINGER_LINKS.map(find) {
+        [Some(r), Some(l)] => (r.translation.vector - l.translation.vector).norm(),
+        _ => 0.0,
+    }
+}
+
 /// Samples an episode's world and feeds its sinks.
 pub struct Recorder {
     sinks: Vec<Box<dyn Sink>>,
@@ -277,20 +287,21 @@ impl Recorder {
                 tint: m.spec.tint.map(|c| c as f32),
             })
             .collect();
-        let scene = StaticScene {
-            title: title.to_owned(),
-            links,
-            objects: objects.clone(),
-            table: world.spec().table.clone(),
-        };
-        let joints = (0..model.n_dof())
+        let object_names = objects.iter().map(|o| o.name.clone()).collect();
+        let joints: Vec<String> = (0..model.n_dof())
             .map(|dof| model.movable_joint(dof).name.clone())
             .collect();
+        let scene = StaticScene {
+            links,
+            objects,
+            table: world.spec().table.clone(),
+            joints: joints.clone(),
+        };
         let mut recorder = Self {
             sinks,
             links: link_names,
             joints,
-            objects: objects.into_iter().map(|o| o.name).collect(),
+            objects: object_names,
             water: Vec::new(),
             water_radius_m: 0.0,
             next_sample_secs: 0.0,
@@ -298,6 +309,7 @@ impl Recorder {
             finished: false,
         };
         recorder.each(|s| s.scene(&scene));
+        recorder.each(|s| s.event(0.0, EventLevel::Info, title));
         recorder.sample(world);
         Ok(Some(recorder))
     }
@@ -319,18 +331,12 @@ impl Recorder {
     pub fn add_water(&mut self, names: &[String], radius_m: f64, world: &mut SimWorld) {
         self.water = names.to_vec();
         self.water_radius_m = radius_m;
-        let scene_time = world.time_secs();
-        self.each(|s| {
-            s.event(
-                scene_time,
-                EventLevel::Info,
-                &format!(
-                    "water: {} spheres of {:.1} mm",
-                    names.len(),
-                    radius_m * 1000.0
-                ),
-            )
-        });
+        let text = format!(
+            "water: {} spheres of {:.1} mm",
+            names.len(),
+            radius_m * 1000.0
+        );
+        self.event(world, EventLevel::Info, &text);
         self.sample(world);
     }
 
@@ -378,10 +384,6 @@ impl Recorder {
             .zip(q.iter().zip(v.iter()))
             .map(|(name, (q, v))| (name.clone(), *q, *v))
             .collect();
-        let gripper_width_m = match FINGER_LINKS.map(|l| world.link_pose(l)) {
-            [Ok(r), Ok(l)] => (r.translation.vector - l.translation.vector).norm(),
-            _ => 0.0,
-        };
         let water = self
             .water
             .iter()
@@ -390,9 +392,9 @@ impl Recorder {
             .collect();
         Ok(Snapshot {
             time_secs,
+            gripper_width_m: gripper_width_m(&frames),
             frames,
             joints,
-            gripper_width_m,
             water,
             water_radius_m: self.water_radius_m,
         })
@@ -407,7 +409,7 @@ impl Recorder {
         let shot = (|| -> Result<CameraShot, String> {
             let world_from_camera = world.link_pose(CAMERA_FRAME).map_err(|e| e.to_string())?;
             let scene = RenderScene::from_world(world, look_seed).map_err(|e| e.to_string())?;
-            let camera = scaled_camera(&CameraSpec::default(), LOG_CAMERA_SCALE);
+            let camera = CameraSpec::default().scaled(LOG_CAMERA_SCALE);
             let frame = render(
                 &scene,
                 &camera,
@@ -489,18 +491,6 @@ impl Drop for Recorder {
             }
             let _ = self.close();
         }
-    }
-}
-
-/// `camera` with its resolution and intrinsics scaled by `scale` (same field of view).
-pub fn scaled_camera(camera: &CameraSpec, scale: f64) -> CameraSpec {
-    CameraSpec {
-        width_px: ((camera.width_px as f64 * scale).round() as u32).max(1),
-        height_px: ((camera.height_px as f64 * scale).round() as u32).max(1),
-        fx: camera.fx * scale,
-        fy: camera.fy * scale,
-        cx: camera.cx * scale,
-        cy: camera.cy * scale,
     }
 }
 

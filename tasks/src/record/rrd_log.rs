@@ -36,8 +36,10 @@ struct Series {
     times: Vec<f64>,
     /// Per entity path: translations and rotations.
     transforms: BTreeMap<String, (Vec<[f32; 3]>, Vec<Quaternion>)>,
-    /// Per entity path: the values of each sample, one series per value.
-    scalars: BTreeMap<String, Vec<Vec<f64>>>,
+    /// The joint positions of every sample, one after the other.
+    joints: Vec<f64>,
+    /// The gripper's opening per sample, m.
+    gripper_width_m: Vec<f64>,
 }
 
 /// One link's merged visual meshes: vertices, triangles, vertex colours.
@@ -49,8 +51,6 @@ pub struct RrdSink {
     /// Entity path of each logged frame name.
     paths: BTreeMap<String, String>,
     series: Series,
-    /// Whether the joint plot's series names are logged.
-    joint_names_logged: bool,
     path: String,
 }
 
@@ -69,6 +69,13 @@ fn transform(p: &Isometry3<f64>) -> Transform3D {
 fn rgba([r, g, b]: [f32; 3], a: f32) -> Color {
     let c = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
     Color::from_unmultiplied_rgba(c(r), c(g), c(b), c(a))
+}
+
+/// Coloured points of radius `radius_m`.
+fn points(points: &[[f32; 3]], colors: &[[u8; 3]], radius_m: f32) -> Points3D {
+    Points3D::new(points.iter().copied())
+        .with_colors(colors.iter().map(|c| Color::from_rgb(c[0], c[1], c[2])))
+        .with_radii([radius_m])
 }
 
 fn boxes(items: &[LoggedBox], colour: impl Fn(&LoggedBox) -> Color) -> Boxes3D {
@@ -103,7 +110,6 @@ impl RrdSink {
             stream: Some(stream),
             paths: BTreeMap::new(),
             series: Series::default(),
-            joint_names_logged: false,
             path: shown,
         })
     }
@@ -119,7 +125,6 @@ impl RrdSink {
             stream: Some(stream),
             paths: BTreeMap::new(),
             series: Series::default(),
-            joint_names_logged: false,
             path: "the Rerun viewer".into(),
         })
     }
@@ -154,15 +159,21 @@ impl RrdSink {
                 .send_columns(entity, times(), columns)
                 .map_err(|x| e(&x))?;
         }
-        for (entity, samples) in series.scalars {
-            let lengths: Vec<usize> = samples.iter().map(Vec::len).collect();
-            let columns = Scalars::new(samples.into_iter().flatten())
-                .columns(lengths)
+        let per_sample = series.joints.len() / series.times.len();
+        if per_sample > 0 {
+            let columns = Scalars::new(series.joints)
+                .columns(std::iter::repeat_n(per_sample, series.times.len()))
                 .map_err(|x| e(&x))?;
             stream
-                .send_columns(entity, times(), columns)
+                .send_columns("joints", times(), columns)
                 .map_err(|x| e(&x))?;
         }
+        let columns = Scalars::new(series.gripper_width_m)
+            .columns_of_unit_batches()
+            .map_err(|x| e(&x))?;
+        stream
+            .send_columns("gripper/width_m", times(), columns)
+            .map_err(|x| e(&x))?;
         Ok(())
     }
 
@@ -231,8 +242,14 @@ impl Sink for RrdSink {
                 )
                 .map_err(e)?;
         }
+        stream
+            .log_static(
+                "joints",
+                &SeriesLines::new().with_names(scene.joints.iter().cloned()),
+            )
+            .map_err(e)?;
         self.paths = paths;
-        self.event(0.0, EventLevel::Info, &scene.title)
+        Ok(())
     }
 
     fn snapshot(&mut self, s: &Snapshot) -> Result<(), String> {
@@ -249,24 +266,8 @@ impl Sink for RrdSink {
                 ]));
             }
         }
-        if !s.joints.is_empty() && !self.joint_names_logged {
-            let names: Vec<String> = s.joints.iter().map(|(n, _, _)| n.clone()).collect();
-            self.stream()?
-                .log_static("joints", &SeriesLines::new().with_names(names))
-                .map_err(|x| rerun_error(&self.path, x))?;
-            self.joint_names_logged = true;
-        }
-        let series = &mut self.series;
-        series
-            .scalars
-            .entry("joints".into())
-            .or_default()
-            .push(s.joints.iter().map(|(_, q, _)| *q).collect());
-        series
-            .scalars
-            .entry("gripper/width_m".into())
-            .or_default()
-            .push(vec![s.gripper_width_m]);
+        series.joints.extend(s.joints.iter().map(|(_, q, _)| *q));
+        series.gripper_width_m.push(s.gripper_width_m);
         if series.times.len() >= SAMPLES_PER_BATCH {
             self.send_series()?;
         }
@@ -326,25 +327,13 @@ impl Sink for RrdSink {
         stream
             .log(
                 "world/camera/points",
-                &Points3D::new(shot.points.iter().copied())
-                    .with_colors(
-                        shot.colors
-                            .iter()
-                            .map(|c| Color::from_rgb(c[0], c[1], c[2])),
-                    )
-                    .with_radii([0.002]),
+                &points(&shot.points, &shot.colors, 0.002),
             )
             .map_err(e)?;
         stream
             .log(
                 "world/camera/completed_points",
-                &Points3D::new(shot.completed.iter().copied())
-                    .with_colors(
-                        shot.completed_colors
-                            .iter()
-                            .map(|c| Color::from_rgb(c[0], c[1], c[2])),
-                    )
-                    .with_radii([0.0025]),
+                &points(&shot.completed, &shot.completed_colors, 0.0025),
             )
             .map_err(e)
     }
