@@ -1,8 +1,13 @@
-//! A bounding volume hierarchy over triangles for ray casting (binned SAH build, single-ray
-//! stack traversal, nearest child first).
+//! A bounding volume hierarchy over triangles for ray casting.
+//!
+//! The build is a binned SAH over all three axes into a binary tree, which is then collapsed
+//! into a 4-wide tree: each node holds the boxes of its four children side by side, and leaves
+//! hold triangles packed four at a time. One ray step therefore tests four boxes or four
+//! triangles with the same instructions (the layout of Embree's BVH4). The lanes are plain
+//! `[f32; 4]` loops that the compiler turns into SSE instructions.
 
-use rapier3d::glamx::Vec3A;
 use rapier3d::math::Vector as Vec3;
+use wide::f32x4;
 
 /// A ray: origin and unit direction.
 #[derive(Clone, Copy, Debug)]
@@ -22,44 +27,215 @@ pub struct Hit {
     pub triangle: u32,
 }
 
+/// Lanes of one node or triangle packet.
+const W: usize = 4;
+type Lanes = [f32; W];
+
+/// Four children's boxes, by bound (`0` min, `1` max) and axis, and their references.
 #[derive(Clone, Copy, Debug)]
-struct Node {
-    min: Vec3A,
-    max: Vec3A,
-    /// Leaf: first triangle index; inner: index of the left child (right is `+ 1`).
-    start: u32,
-    /// Triangles in a leaf, 0 for inner nodes.
-    count: u32,
+#[repr(C, align(32))]
+struct Node4 {
+    bounds: [[f32x4; 3]; 2],
+    child: [u32; W],
 }
 
-/// A triangle prepared for Möller–Trumbore intersection.
-#[derive(Clone, Copy, Debug)]
-struct Tri {
-    v0: Vec3A,
-    e1: Vec3A,
-    e2: Vec3A,
+/// Child slot holding nothing.
+const EMPTY: u32 = u32::MAX;
+/// Leaf flag of a child reference; the low [`PACKET_BITS`] hold the packet count and the
+/// rest the first packet.
+const LEAF: u32 = 1 << 31;
+const PACKET_BITS: u32 = 3;
+
+/// Four triangles prepared for Möller–Trumbore intersection, by axis. Unused lanes are all
+/// zero: their determinant is 0 and they never hit.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tri4 {
+    v0: [f32x4; 3],
+    e1: [f32x4; 3],
+    e2: [f32x4; 3],
 }
 
 /// A BVH over a triangle soup. Triangle indices in hits refer to the input order.
 pub struct Bvh {
-    nodes: Vec<Node>,
-    tris: Vec<Tri>,
-    /// Input index of each stored triangle.
+    nodes: Vec<Node4>,
+    packets: Vec<Tri4>,
+    /// Input index of each packet lane, [`EMPTY`] for unused lanes.
     order: Vec<u32>,
+    triangles: usize,
+    leaves: usize,
 }
 
-const BINS: usize = 12;
-const LEAF_SIZE: usize = 4;
+const BINS: usize = 16;
+/// Largest binary leaf, triangles (at most `2^PACKET_BITS - 1` packets).
+const MAX_LEAF: usize = 16;
+/// SAH cost of one box step relative to one packet test.
+const TRAVERSAL_COST: f32 = 0.5;
+/// Deeper than this the binary build splits at the median, which bounds the tree's depth and
+/// so the traversal stack.
+const SAH_DEPTH: usize = 48;
 
 fn surface_area(min: Vec3, max: Vec3) -> f32 {
     let d = (max - min).max(Vec3::ZERO);
     2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
 }
 
+fn packets_of(count: usize) -> f32 {
+    count.div_ceil(W) as f32
+}
+
+/// A node of the binary build tree.
+struct BuildNode {
+    min: Vec3,
+    max: Vec3,
+    /// Leaf: `(first, count)` in the build order; inner: children.
+    kind: BuildKind,
+}
+
+enum BuildKind {
+    Leaf(usize, usize),
+    Inner(usize, usize),
+}
+
+/// Binary SAH builder state.
+struct Builder<'a> {
+    bounds: &'a [(Vec3, Vec3)],
+    centroids: &'a [Vec3],
+    order: Vec<u32>,
+    nodes: Vec<BuildNode>,
+}
+
+impl Builder<'_> {
+    fn build(&mut self, first: usize, count: usize, depth: usize) -> usize {
+        let (mut min, mut max) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        let (mut cmin, mut cmax) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        for &i in &self.order[first..first + count] {
+            let (lo, hi) = self.bounds[i as usize];
+            min = min.min(lo);
+            max = max.max(hi);
+            cmin = cmin.min(self.centroids[i as usize]);
+            cmax = cmax.max(self.centroids[i as usize]);
+        }
+        let leaf = |nodes: &mut Vec<BuildNode>| {
+            nodes.push(BuildNode {
+                min,
+                max,
+                kind: BuildKind::Leaf(first, count),
+            });
+            nodes.len() - 1
+        };
+        if count <= W {
+            return leaf(&mut self.nodes);
+        }
+        let left = match self.sah_split(first, count, min, max, cmin, cmax, depth) {
+            Some(left) => left,
+            None if count <= MAX_LEAF => return leaf(&mut self.nodes),
+            // Coincident centroids or a deep tree: halve.
+            None => {
+                let axis = (cmax - cmin).max_position();
+                let slice = &mut self.order[first..first + count];
+                let centroids = self.centroids;
+                slice.select_nth_unstable_by(count / 2, |&a, &b| {
+                    centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
+                });
+                count / 2
+            }
+        };
+        let l = self.build(first, left, depth + 1);
+        let r = self.build(first + left, count - left, depth + 1);
+        self.nodes.push(BuildNode {
+            min,
+            max,
+            kind: BuildKind::Inner(l, r),
+        });
+        self.nodes.len() - 1
+    }
+
+    /// Partitions by the cheapest binned SAH split over the three axes and returns the left
+    /// count, or `None` when a leaf is cheaper (and allowed) or nothing separates.
+    #[allow(clippy::too_many_arguments, reason = "the node's bounds, passed once")]
+    fn sah_split(
+        &mut self,
+        first: usize,
+        count: usize,
+        min: Vec3,
+        max: Vec3,
+        cmin: Vec3,
+        cmax: Vec3,
+        depth: usize,
+    ) -> Option<usize> {
+        if depth >= SAH_DEPTH {
+            return None;
+        }
+        let extent = cmax - cmin;
+        let mut best = (f32::MAX, 0usize, 0usize);
+        for axis in 0..3 {
+            if extent[axis] <= 1e-9 {
+                continue;
+            }
+            let scale = BINS as f32 / extent[axis];
+            let mut bin_count = [0usize; BINS];
+            let mut bin_bounds = [(Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)); BINS];
+            for &i in &self.order[first..first + count] {
+                let c = self.centroids[i as usize][axis];
+                let b = (((c - cmin[axis]) * scale) as usize).min(BINS - 1);
+                bin_count[b] += 1;
+                let (lo, hi) = self.bounds[i as usize];
+                bin_bounds[b].0 = bin_bounds[b].0.min(lo);
+                bin_bounds[b].1 = bin_bounds[b].1.max(hi);
+            }
+            // Right-to-left sweep of the right side's cost, then left-to-right.
+            let mut right_cost = [0.0f32; BINS];
+            let (mut rmin, mut rmax, mut rc) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0);
+            for b in (1..BINS).rev() {
+                rmin = rmin.min(bin_bounds[b].0);
+                rmax = rmax.max(bin_bounds[b].1);
+                rc += bin_count[b];
+                right_cost[b] = if rc == 0 {
+                    f32::MAX
+                } else {
+                    packets_of(rc) * surface_area(rmin, rmax)
+                };
+            }
+            let (mut lmin, mut lmax, mut lc) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0);
+            for split in 1..BINS {
+                lmin = lmin.min(bin_bounds[split - 1].0);
+                lmax = lmax.max(bin_bounds[split - 1].1);
+                lc += bin_count[split - 1];
+                if lc == 0 || lc == count {
+                    continue;
+                }
+                let cost = packets_of(lc) * surface_area(lmin, lmax) + right_cost[split];
+                if cost < best.0 {
+                    best = (cost, axis, split);
+                }
+            }
+        }
+        if best.2 == 0 {
+            return None;
+        }
+        let area = surface_area(min, max).max(f32::MIN_POSITIVE);
+        let split_cost = TRAVERSAL_COST + best.0 / area;
+        if count <= MAX_LEAF && packets_of(count) <= split_cost {
+            return None;
+        }
+        let (axis, split) = (best.1, best.2);
+        let scale = BINS as f32 / extent[axis];
+        let slice = &mut self.order[first..first + count];
+        let mut left = 0;
+        for k in 0..slice.len() {
+            let c = self.centroids[slice[k] as usize][axis];
+            if ((((c - cmin[axis]) * scale) as usize).min(BINS - 1)) < split {
+                slice.swap(k, left);
+                left += 1;
+            }
+        }
+        Some(left)
+    }
+}
+
 impl Bvh {
     /// Builds the hierarchy over `triangles` (three vertices each, world frame).
     pub fn build(triangles: &[[Vec3; 3]]) -> Self {
-        let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
         let centroids: Vec<Vec3> = triangles
             .iter()
             .map(|t| (t[0] + t[1] + t[2]) / 3.0)
@@ -68,241 +244,389 @@ impl Bvh {
             .iter()
             .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
             .collect();
-        let mut nodes = vec![Node {
-            min: Vec3A::ZERO,
-            max: Vec3A::ZERO,
-            start: 0,
-            count: triangles.len() as u32,
-        }];
-        // Iterative build: (node index, first, count).
-        let mut stack = vec![(0usize, 0usize, triangles.len())];
-        while let Some((node, first, count)) = stack.pop() {
-            let items = &order[first..first + count];
-            let (mut min, mut max) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-            let (mut cmin, mut cmax) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-            for &i in items {
-                let (lo, hi) = bounds[i as usize];
-                min = min.min(lo);
-                max = max.max(hi);
-                cmin = cmin.min(centroids[i as usize]);
-                cmax = cmax.max(centroids[i as usize]);
-            }
-            nodes[node].min = min.into();
-            nodes[node].max = max.into();
-            nodes[node].start = first as u32;
-            nodes[node].count = count as u32;
-            if count <= LEAF_SIZE {
-                continue;
-            }
-            // Binned SAH over the longest centroid axis.
-            let extent = cmax - cmin;
-            let axis = if extent.x >= extent.y && extent.x >= extent.z {
-                0
-            } else if extent.y >= extent.z {
-                1
-            } else {
-                2
-            };
-            if extent[axis] <= 1e-9 {
-                continue;
-            }
-            let scale = BINS as f32 / extent[axis];
-            let bin_of = |i: u32| {
-                (((centroids[i as usize][axis] - cmin[axis]) * scale) as usize).min(BINS - 1)
-            };
-            let mut bin_count = [0usize; BINS];
-            let mut bin_bounds = [(Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)); BINS];
-            for &i in items {
-                let b = bin_of(i);
-                bin_count[b] += 1;
-                let (lo, hi) = bounds[i as usize];
-                bin_bounds[b].0 = bin_bounds[b].0.min(lo);
-                bin_bounds[b].1 = bin_bounds[b].1.max(hi);
-            }
-            let mut best = (f32::MAX, 0usize);
-            for split in 1..BINS {
-                let (mut lmin, mut lmax, mut lc) =
-                    (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0);
-                for b in 0..split {
-                    lmin = lmin.min(bin_bounds[b].0);
-                    lmax = lmax.max(bin_bounds[b].1);
-                    lc += bin_count[b];
-                }
-                let (mut rmin, mut rmax, mut rc) =
-                    (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0);
-                for b in split..BINS {
-                    rmin = rmin.min(bin_bounds[b].0);
-                    rmax = rmax.max(bin_bounds[b].1);
-                    rc += bin_count[b];
-                }
-                if lc == 0 || rc == 0 {
-                    continue;
-                }
-                let cost =
-                    lc as f32 * surface_area(lmin, lmax) + rc as f32 * surface_area(rmin, rmax);
-                if cost < best.0 {
-                    best = (cost, split);
-                }
-            }
-            if best.1 == 0 {
-                continue;
-            }
-            let leaf_cost = count as f32 * surface_area(min, max);
-            if best.0 >= leaf_cost && count <= 16 {
-                continue;
-            }
-            // Partition in place by bin.
-            let slice = &mut order[first..first + count];
-            let mut left = 0;
-            for k in 0..slice.len() {
-                if bin_of(slice[k]) < best.1 {
-                    slice.swap(k, left);
-                    left += 1;
-                }
-            }
-            let left_child = nodes.len();
-            nodes.push(nodes[node]);
-            nodes.push(nodes[node]);
-            nodes[node].start = left_child as u32;
-            nodes[node].count = 0;
-            stack.push((left_child, first, left));
-            stack.push((left_child + 1, first + left, count - left));
+        let mut bvh = Self {
+            nodes: Vec::new(),
+            packets: Vec::new(),
+            order: Vec::new(),
+            triangles: triangles.len(),
+            leaves: 0,
+        };
+        if triangles.is_empty() {
+            return bvh;
         }
-        let tris = order
-            .iter()
-            .map(|&i| {
-                let t = &triangles[i as usize];
-                Tri {
-                    v0: t[0].into(),
-                    e1: (t[1] - t[0]).into(),
-                    e2: (t[2] - t[0]).into(),
+        let mut builder = Builder {
+            bounds: &bounds,
+            centroids: &centroids,
+            order: (0..triangles.len() as u32).collect(),
+            nodes: Vec::new(),
+        };
+        let root = builder.build(0, triangles.len(), 0);
+        bvh.nodes.push(Node4 {
+            bounds: [[f32x4::splat(f32::MAX); 3], [f32x4::splat(f32::MIN); 3]],
+            child: [EMPTY; W],
+        });
+        bvh.fill(0, &[root], &builder, triangles);
+        bvh
+    }
+
+    /// Fills 4-wide node `index` with `children` of the build tree, opening the largest inner
+    /// children until four slots are used.
+    fn fill(&mut self, index: usize, children: &[usize], build: &Builder, triangles: &[[Vec3; 3]]) {
+        let mut slots: Vec<usize> = children.to_vec();
+        while slots.len() < W {
+            let widest = slots
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| matches!(build.nodes[**n].kind, BuildKind::Inner(..)))
+                .max_by(|a, b| {
+                    let area = |n: usize| surface_area(build.nodes[n].min, build.nodes[n].max);
+                    area(*a.1).total_cmp(&area(*b.1))
+                })
+                .map(|(k, _)| k);
+            let Some(k) = widest else { break };
+            let BuildKind::Inner(l, r) = build.nodes[slots[k]].kind else {
+                break;
+            };
+            slots[k] = l;
+            slots.push(r);
+        }
+        for (lane, &n) in slots.iter().enumerate() {
+            let node = &build.nodes[n];
+            for axis in 0..3 {
+                let bounds = &mut self.nodes[index].bounds;
+                set_lane(&mut bounds[0][axis], lane, node.min[axis]);
+                set_lane(&mut bounds[1][axis], lane, node.max[axis]);
+            }
+            self.nodes[index].child[lane] = match node.kind {
+                BuildKind::Leaf(first, count) => {
+                    self.leaves += 1;
+                    let start = self.packets.len() as u32;
+                    for chunk in build.order[first..first + count].chunks(W) {
+                        let mut packet = Tri4::default();
+                        for (j, &i) in chunk.iter().enumerate() {
+                            let t = &triangles[i as usize];
+                            let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+                            for axis in 0..3 {
+                                set_lane(&mut packet.v0[axis], j, t[0][axis]);
+                                set_lane(&mut packet.e1[axis], j, e1[axis]);
+                                set_lane(&mut packet.e2[axis], j, e2[axis]);
+                            }
+                        }
+                        self.packets.push(packet);
+                        self.order.extend(chunk);
+                        self.order
+                            .extend(std::iter::repeat_n(EMPTY, W - chunk.len()));
+                    }
+                    LEAF | (start << PACKET_BITS) | count.div_ceil(W) as u32
                 }
-            })
-            .collect();
-        Self { nodes, tris, order }
+                BuildKind::Inner(l, r) => {
+                    let child = self.nodes.len();
+                    self.nodes.push(Node4 {
+                        bounds: [[f32x4::splat(f32::MAX); 3], [f32x4::splat(f32::MIN); 3]],
+                        child: [EMPTY; W],
+                    });
+                    self.fill(child, &[l, r], build, triangles);
+                    child as u32
+                }
+            };
+        }
     }
 
     /// `(nodes, leaves, largest leaf, mean triangles per leaf)`, for diagnostics.
     pub fn stats(&self) -> (usize, usize, usize, f64) {
-        let leaves: Vec<u32> = self
-            .nodes
-            .iter()
-            .filter(|n| n.count > 0)
-            .map(|n| n.count)
-            .collect();
-        let max = leaves.iter().copied().max().unwrap_or(0) as usize;
-        let mean = leaves.iter().map(|&c| c as f64).sum::<f64>() / leaves.len().max(1) as f64;
-        (self.nodes.len(), leaves.len(), max, mean)
+        let mut largest = 0;
+        for node in &self.nodes {
+            for &c in &node.child {
+                if c != EMPTY && c & LEAF != 0 {
+                    let (start, n) = leaf_range(c);
+                    let filled = self.order[start * W..(start + n) * W]
+                        .iter()
+                        .filter(|&&i| i != EMPTY)
+                        .count();
+                    largest = largest.max(filled);
+                }
+            }
+        }
+        let mean = self.triangles as f64 / self.leaves.max(1) as f64;
+        (self.nodes.len(), self.leaves, largest, mean)
     }
 
     /// Number of triangles.
     pub fn len(&self) -> usize {
-        self.tris.len()
+        self.triangles
     }
 
     /// Whether the hierarchy holds no triangle.
     pub fn is_empty(&self) -> bool {
-        self.tris.is_empty()
+        self.triangles == 0
     }
 
     /// The closest hit with `t` in `(t_min, t_max)`.
     pub fn cast(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
-        if self.tris.is_empty() {
+        self.cast_filtered(ray, t_min, t_max, |_| true)
+    }
+
+    /// The closest hit with `t` in `(t_min, t_max)` on a triangle that `accept` takes
+    /// (given its input index); other triangles are passed through.
+    pub fn cast_filtered(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        accept: impl Fn(u32) -> bool,
+    ) -> Option<Hit> {
+        if self.nodes.is_empty() {
             return None;
         }
-        let origin = Vec3A::from(ray.origin);
-        let direction = Vec3A::from(ray.direction);
-        let inv = direction.recip();
+        let r = RayLanes::new(ray);
         let mut best: Option<Hit> = None;
         let mut t_best = t_max;
-        // (node, entry distance): a node whose box starts beyond the best hit so far is
-        // skipped when popped.
-        let mut stack = [(0u32, 0.0f32); 64];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let (index, t_entry) = stack[sp];
-            if t_entry > t_best {
-                continue;
-            }
-            let node = &self.nodes[index as usize];
-            if node.count > 0 {
-                let first = node.start as usize;
-                for k in first..first + node.count as usize {
-                    if let Some(t) = intersect(&self.tris[k], origin, direction, t_min, t_best) {
-                        t_best = t;
-                        best = Some(Hit {
-                            t,
-                            triangle: self.order[k],
-                        });
+        SCRATCH.with_borrow_mut(|scratch| {
+            // Children still to visit, farthest first, with their entry distances: one whose
+            // box starts beyond the best hit so far is dropped when popped.
+            let stack = &mut scratch.closest;
+            stack.clear();
+            let mut reference = 0u32;
+            loop {
+                if reference & LEAF != 0 {
+                    let (start, n) = leaf_range(reference);
+                    for p in start..start + n {
+                        let ts = r.triangles(&self.packets[p], t_min, t_best);
+                        if lane_min(ts) < t_best {
+                            for (lane, &t) in ts.iter().enumerate() {
+                                let triangle = self.order[p * W + lane];
+                                if t < t_best && accept(triangle) {
+                                    t_best = t;
+                                    best = Some(Hit { t, triangle });
+                                }
+                            }
+                        }
+                    }
+                } else {
+                    let node = &self.nodes[reference as usize];
+                    let entry = r.boxes(node, t_min, t_best);
+                    let mut mask = hit_mask(entry);
+                    if mask != 0 {
+                        // One child: go straight in. More: the nearest now, the rest on the
+                        // stack in order.
+                        let first = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        if mask == 0 {
+                            reference = node.child[first];
+                            continue;
+                        }
+                        let base = stack.len();
+                        stack.push((node.child[first], entry[first]));
+                        while mask != 0 {
+                            let lane = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            let item = (node.child[lane], entry[lane]);
+                            stack.push(item);
+                            let mut k = stack.len() - 1;
+                            while k > base && stack[k - 1].1 < item.1 {
+                                stack[k] = stack[k - 1];
+                                k -= 1;
+                            }
+                            stack[k] = item;
+                        }
+                        if let Some((nearest, _)) = stack.pop() {
+                            reference = nearest;
+                            continue;
+                        }
                     }
                 }
-                continue;
+                // Next still-useful entry from the stack.
+                loop {
+                    match stack.pop() {
+                        Some((next, t_entry)) if t_entry <= t_best => {
+                            reference = next;
+                            break;
+                        }
+                        Some(_) => {}
+                        None => return best,
+                    }
+                }
             }
-            let (l, r) = (node.start, node.start + 1);
-            let tl = slab(&self.nodes[l as usize], origin, inv, t_best);
-            let tr = slab(&self.nodes[r as usize], origin, inv, t_best);
-            match (tl, tr) {
-                (Some(a), Some(b)) => {
-                    // Push the farther child first so the nearer one is visited next.
-                    let (near, far) = if a <= b {
-                        ((l, a), (r, b))
-                    } else {
-                        ((r, b), (l, a))
-                    };
-                    stack[sp] = far;
-                    stack[sp + 1] = near;
-                    sp += 2;
-                }
-                (Some(a), None) => {
-                    stack[sp] = (l, a);
-                    sp += 1;
-                }
-                (None, Some(b)) => {
-                    stack[sp] = (r, b);
-                    sp += 1;
-                }
-                (None, None) => {}
-            }
+        })
+    }
+
+    /// Visits every hit with `t` in `(t_min, t_max)`, in no particular order, until `visit`
+    /// (given the triangle's input index and `t`) returns `true`; returns whether it did.
+    pub fn any_hit(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        mut visit: impl FnMut(u32, f32) -> bool,
+    ) -> bool {
+        if self.nodes.is_empty() {
+            return false;
         }
-        best
+        let r = RayLanes::new(ray);
+        SCRATCH.with_borrow_mut(|scratch| {
+            let stack = &mut scratch.any;
+            stack.clear();
+            stack.push(0u32);
+            while let Some(reference) = stack.pop() {
+                if reference & LEAF != 0 {
+                    let (start, n) = leaf_range(reference);
+                    for p in start..start + n {
+                        let ts = r.triangles(&self.packets[p], t_min, t_max);
+                        if lane_min(ts) < t_max {
+                            for (lane, &t) in ts.iter().enumerate() {
+                                if t < t_max && visit(self.order[p * W + lane], t) {
+                                    return true;
+                                }
+                            }
+                        }
+                    }
+                    continue;
+                }
+                let node = &self.nodes[reference as usize];
+                let mut mask = hit_mask(r.boxes(node, t_min, t_max));
+                while mask != 0 {
+                    stack.push(node.child[mask.trailing_zeros() as usize]);
+                    mask &= mask - 1;
+                }
+            }
+            false
+        })
     }
 }
 
-#[inline]
-fn slab(node: &Node, origin: Vec3A, inv: Vec3A, t_max: f32) -> Option<f32> {
-    let t0 = (node.min - origin) * inv;
-    let t1 = (node.max - origin) * inv;
-    let near = t0.min(t1).max_element().max(0.0);
-    let far = t0.max(t1).min_element().min(t_max);
-    (near <= far).then_some(near)
+/// Traversal stacks, one pair per thread, reused across rays.
+#[derive(Default)]
+struct Scratch {
+    closest: Vec<(u32, f32)>,
+    any: Vec<u32>,
 }
 
-#[inline]
-fn intersect(tri: &Tri, origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> Option<f32> {
-    let p = direction.cross(tri.e2);
-    let det = tri.e1.dot(p);
-    if det.abs() < 1e-12 {
-        return None;
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
+}
+
+fn leaf_range(reference: u32) -> (usize, usize) {
+    let bits = reference & !LEAF;
+    (
+        (bits >> PACKET_BITS) as usize,
+        (bits & ((1 << PACKET_BITS) - 1)) as usize,
+    )
+}
+
+/// Bit `k` set where lane `k` is finite (a hit).
+#[inline(always)]
+fn hit_mask(lanes: Lanes) -> u32 {
+    let mut mask = 0;
+    for (lane, &t) in lanes.iter().enumerate() {
+        mask |= u32::from(t < f32::INFINITY) << lane;
     }
-    let inv_det = 1.0 / det;
-    let s = origin - tri.v0;
-    let u = s.dot(p) * inv_det;
-    if !(0.0..=1.0).contains(&u) {
-        return None;
+    mask
+}
+
+#[inline(always)]
+fn lane_min(lanes: Lanes) -> f32 {
+    min(min(lanes[0], lanes[1]), min(lanes[2], lanes[3]))
+}
+
+#[inline(always)]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
+fn set_lane(lanes: &mut f32x4, lane: usize, value: f32) {
+    let mut array = lanes.to_array();
+    array[lane] = value;
+    *lanes = f32x4::new(array);
+}
+
+/// A ray prepared for lane tests: origin, direction and inverse direction (no zero
+/// components) in every lane, and which bound is near on each axis.
+struct RayLanes {
+    origin: [f32x4; 3],
+    direction: [f32x4; 3],
+    inverse: [f32x4; 3],
+    near: [usize; 3],
+}
+
+impl RayLanes {
+    fn new(ray: &Ray) -> Self {
+        let o = [ray.origin.x, ray.origin.y, ray.origin.z];
+        let d = [ray.direction.x, ray.direction.y, ray.direction.z];
+        // A zero component would make `0 · ∞` in the slab test.
+        let inverse = d.map(|c| {
+            1.0 / if c.abs() < 1e-12 {
+                1e-12f32.copysign(c)
+            } else {
+                c
+            }
+        });
+        Self {
+            origin: o.map(f32x4::splat),
+            direction: d.map(f32x4::splat),
+            inverse: inverse.map(f32x4::splat),
+            near: inverse.map(|c| usize::from(c < 0.0)),
+        }
     }
-    let q = s.cross(tri.e1);
-    let v = direction.dot(q) * inv_det;
-    if v < 0.0 || u + v > 1.0 {
-        return None;
+
+    /// Entry distance into each child's box within `(t_min, t_max)`, `∞` where missed.
+    #[inline(always)]
+    fn boxes(&self, node: &Node4, t_min: f32, t_max: f32) -> Lanes {
+        let b = &node.bounds;
+        let mut near = f32x4::splat(t_min);
+        let mut far = f32x4::splat(t_max);
+        for axis in 0..3 {
+            let n = (b[self.near[axis]][axis] - self.origin[axis]) * self.inverse[axis];
+            let f = (b[1 - self.near[axis]][axis] - self.origin[axis]) * self.inverse[axis];
+            near = near.fast_max(n);
+            far = far.fast_min(f);
+        }
+        near.simd_le(far)
+            .bitselect(near, f32x4::splat(f32::INFINITY))
+            .to_array()
     }
-    let t = tri.e2.dot(q) * inv_det;
-    (t > t_min && t < t_max).then_some(t)
+
+    /// Distance to each triangle of the packet within `(t_min, t_max)`, `∞` where missed.
+    #[inline(always)]
+    fn triangles(&self, p: &Tri4, t_min: f32, t_max: f32) -> Lanes {
+        let [dx, dy, dz] = self.direction;
+        let [e1x, e1y, e1z] = p.e1;
+        let [e2x, e2y, e2z] = p.e2;
+        // p = d × e2
+        let (px, py, pz) = (
+            dy * e2z - dz * e2y,
+            dz * e2x - dx * e2z,
+            dx * e2y - dy * e2x,
+        );
+        let det = e1x * px + e1y * py + e1z * pz;
+        let inv_det = f32x4::ONE / det;
+        let sx = self.origin[0] - p.v0[0];
+        let sy = self.origin[1] - p.v0[1];
+        let sz = self.origin[2] - p.v0[2];
+        let u = (sx * px + sy * py + sz * pz) * inv_det;
+        // q = s × e1
+        let (qx, qy, qz) = (
+            sy * e1z - sz * e1y,
+            sz * e1x - sx * e1z,
+            sx * e1y - sy * e1x,
+        );
+        let v = (dx * qx + dy * qy + dz * qz) * inv_det;
+        let t = (e2x * qx + e2y * qy + e2z * qz) * inv_det;
+        let zero = f32x4::ZERO;
+        let hit = det.abs().simd_ge(f32x4::splat(1e-12))
+            & u.simd_ge(zero)
+            & v.simd_ge(zero)
+            & (u + v).simd_le(f32x4::ONE)
+            & t.simd_gt(f32x4::splat(t_min))
+            & t.simd_lt(f32x4::splat(t_max));
+        hit.bitselect(t, f32x4::splat(f32::INFINITY)).to_array()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn finds_the_nearest_of_stacked_triangles() {
@@ -330,5 +654,83 @@ mod tests {
         // Starting past the first 10 layers finds the 11th.
         let hit = bvh.cast(&ray, 1.95, f32::MAX).map(|h| h.triangle);
         assert_eq!(hit, Some(10));
+        // Skipping even triangles finds the first odd one; every layer is visited once.
+        let hit = bvh.cast_filtered(&ray, 0.0, f32::MAX, |i| i % 2 == 1);
+        assert_eq!(hit.map(|h| h.triangle), Some(1));
+        let mut seen = Vec::new();
+        assert!(!bvh.any_hit(&ray, 0.0, f32::MAX, |i, _| {
+            seen.push(i);
+            false
+        }));
+        seen.sort_unstable();
+        assert_eq!(seen, (0..50).collect::<Vec<u32>>());
+        assert!(bvh.any_hit(&ray, 0.0, f32::MAX, |i, _| i == 7));
+    }
+
+    /// Closest hits equal a brute-force scan over every triangle, for seeded random soups
+    /// and rays (including axis-parallel ones).
+    #[test]
+    fn agrees_with_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let point = |rng: &mut ChaCha8Rng, s: f32| {
+            Vec3::new(
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+            )
+        };
+        let tris: Vec<[Vec3; 3]> = (0..700)
+            .map(|_| {
+                let c = point(&mut rng, 1.0);
+                [
+                    c + point(&mut rng, 0.1),
+                    c + point(&mut rng, 0.1),
+                    c + point(&mut rng, 0.1),
+                ]
+            })
+            .collect();
+        let bvh = Bvh::build(&tris);
+        // Scalar Möller–Trumbore over every triangle.
+        let brute = |ray: &Ray| {
+            let mut best: Option<(u32, f32)> = None;
+            for (i, [a, b, c]) in tris.iter().enumerate() {
+                let (e1, e2) = (*b - *a, *c - *a);
+                let p = ray.direction.cross(e2);
+                let det = e1.dot(p);
+                if det.abs() < 1e-12 {
+                    continue;
+                }
+                let s = ray.origin - *a;
+                let u = s.dot(p) / det;
+                let q = s.cross(e1);
+                let v = ray.direction.dot(q) / det;
+                let t = e2.dot(q) / det;
+                let inside = u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0;
+                if inside && t < best.map_or(f32::MAX, |b| b.1) {
+                    best = Some((i as u32, t));
+                }
+            }
+            best
+        };
+        let mut hits = 0;
+        for k in 0..2000 {
+            let origin = point(&mut rng, 2.0);
+            let direction = if k % 10 == 0 {
+                [Vec3::X, Vec3::NEG_Y, Vec3::Z][k % 3]
+            } else {
+                (point(&mut rng, 1.0) - origin * 0.5).normalize()
+            };
+            let ray = Ray { origin, direction };
+            let got = bvh.cast(&ray, 0.0, f32::MAX).map(|h| (h.triangle, h.t));
+            let want = brute(&ray);
+            assert_eq!(got.map(|g| g.0), want.map(|w| w.0), "ray {k}");
+            let (t_got, t_want) = (got.map_or(0.0, |g| g.1), want.map_or(0.0, |w| w.1));
+            assert!(
+                (t_got - t_want).abs() < 1e-5,
+                "ray {k}: {t_got} vs {t_want}"
+            );
+            hits += usize::from(got.is_some());
+        }
+        assert!(hits > 300, "only {hits} of 2000 rays hit");
     }
 }

@@ -26,6 +26,9 @@ use crate::SimError;
 /// Largest number of glass interfaces a camera ray follows (reflections and refractions).
 pub const MAX_BOUNCES: u32 = 6;
 
+/// Fraction of the light a shadow ray keeps per glass surface it crosses.
+pub const GLASS_TRANSMISSION: f32 = 0.82;
+
 /// Everything one render produces. Images are row-major, `width × height`.
 #[derive(Clone, Debug)]
 pub struct Frame {
@@ -153,7 +156,9 @@ fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
 }
 
 impl RenderScene {
-    /// Light reaching `p` from the point light, through at most four glass surfaces.
+    /// Light reaching `p` from the point light: none past an opaque surface, and
+    /// [`GLASS_TRANSMISSION`] per glass surface crossed (one traversal, stopping at the first
+    /// opaque hit).
     fn shadow(&self, p: Vec3, rays: &mut u64) -> f32 {
         let to_light = self.light.position - p;
         let distance = to_light.length();
@@ -161,22 +166,22 @@ impl RenderScene {
             origin: p,
             direction: to_light / distance,
         };
-        let mut t_min = EPS;
-        let mut transmission = 1.0;
-        for _ in 0..4 {
-            *rays += 1;
-            match self.bvh.cast(&ray, t_min, distance) {
-                None => return transmission,
-                Some(hit) => match self.surfaces[self.surface_of[hit.triangle as usize] as usize] {
-                    Surface::Glass { .. } => {
-                        transmission *= 0.82;
-                        t_min = hit.t + EPS;
-                    }
-                    Surface::Opaque { .. } => return 0.0,
-                },
+        *rays += 1;
+        let mut crossed = 0;
+        let blocked = self.bvh.any_hit(&ray, EPS, distance, |triangle, _| {
+            match self.surfaces[self.surface_of[triangle as usize] as usize] {
+                Surface::Glass { .. } => {
+                    crossed += 1;
+                    false
+                }
+                Surface::Opaque { .. } => true,
             }
+        });
+        if blocked {
+            0.0
+        } else {
+            GLASS_TRANSMISSION.powi(crossed)
         }
-        transmission
     }
 
     /// Radiance along `ray`, following glass up to `depth` more interfaces.
@@ -241,7 +246,10 @@ impl RenderScene {
                         };
                         let transmitted =
                             self.trace(&refracted, depth - 1, weight * (1.0 - schlick), rays);
-                        let mirrored = if weight * schlick > 0.02 {
+                        // The reflection is traced at the first interface only; deeper ones
+                        // mirror the background, which keeps a glass pixel to one refraction
+                        // chain instead of a tree of rays.
+                        let mirrored = if depth == MAX_BOUNCES && weight * schlick > 0.02 {
                             self.trace(&reflected, depth - 1, weight * schlick, rays)
                         } else {
                             background(reflected.direction)
@@ -255,27 +263,41 @@ impl RenderScene {
     }
 
     /// The first opaque surface along `ray`, passing through glass: distance, m.
-    fn first_opaque(&self, ray: &Ray, mut t_min: f32, rays: &mut u64) -> Option<f32> {
-        for _ in 0..16 {
-            *rays += 1;
-            let hit = self.bvh.cast(ray, t_min, f32::MAX)?;
-            match self.surfaces[self.surface_of[hit.triangle as usize] as usize] {
-                Surface::Opaque { .. } => return Some(hit.t),
-                Surface::Glass { .. } => t_min = hit.t + EPS,
-            }
-        }
-        None
+    fn first_opaque(&self, ray: &Ray, t_min: f32, rays: &mut u64) -> Option<f32> {
+        *rays += 1;
+        let opaque = |triangle: u32| {
+            matches!(
+                self.surfaces[self.surface_of[triangle as usize] as usize],
+                Surface::Opaque { .. }
+            )
+        };
+        self.bvh
+            .cast_filtered(ray, t_min, f32::MAX, opaque)
+            .map(|hit| hit.t)
     }
 }
 
+/// Steps of the linear-to-sRGB table, finer than the 8-bit output needs.
+const SRGB_STEPS: usize = 4096;
+
+/// The sRGB transfer curve, tabulated once.
+static SRGB: std::sync::LazyLock<Vec<u8>> = std::sync::LazyLock::new(|| {
+    (0..SRGB_STEPS)
+        .map(|k| {
+            let c = k as f32 / (SRGB_STEPS - 1) as f32;
+            let s = if c <= 0.003_130_8 {
+                12.92 * c
+            } else {
+                1.055 * c.powf(1.0 / 2.4) - 0.055
+            };
+            (s * 255.0 + 0.5) as u8
+        })
+        .collect()
+});
+
 fn to_srgb(c: f32) -> u8 {
-    let c = c.clamp(0.0, 1.0);
-    let s = if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    };
-    (s * 255.0 + 0.5) as u8
+    let k = (c.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as usize;
+    SRGB[k.min(SRGB_STEPS - 1)]
 }
 
 /// Per-pixel result of the parallel pass.
