@@ -6,17 +6,19 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use clearbench_perception::pose_training::PoseTrainOptions;
 use clearbench_perception::training::{RunPaths, TrainEnd};
 use clearbench_perception::{TrainOptions, TrainTarget};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
-    BenchOptions, BenchTask, EpisodeResult, PoseSource, RenderOptions, SimulateOptions, ViewTarget,
-    bench, default_fetch_urdf, default_stage1_weights, demo_reach, eval_depth, evaluation_json,
-    evaluation_table, export_meshes, merge_results, objects_table, parse_joint_values, parse_shard,
-    render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one, simulate,
-    train_stage1, urdf_report, write_frame,
+    BenchOptions, BenchTask, EpisodeResult, PoseSource, RenderOptions, SimulateOptions, TaskError,
+    ViewTarget, bench, default_baseline_weights, default_fetch_urdf, default_pose_weights,
+    default_stage1_weights, demo_reach, eval_depth, eval_pose, evaluation_json, evaluation_table,
+    export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, pose_json,
+    pose_table, render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
+    simulate, train_stage1, train_stage2, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -50,14 +52,19 @@ enum TrainArg {
     Normals,
     /// Both together from the separate pair, with L_d + L_s + L_con.
     Consistency,
+    /// Stage 2 (Pointformer and the pose and scale decoders) on the shipped stage 1's
+    /// estimates, with the paper's loss.
+    Pose,
 }
 
-impl From<TrainArg> for TrainTarget {
-    fn from(arg: TrainArg) -> Self {
-        match arg {
-            TrainArg::Depth => TrainTarget::Depth,
-            TrainArg::Normals => TrainTarget::Normals,
-            TrainArg::Consistency => TrainTarget::Consistency,
+impl TrainArg {
+    /// The stage-1 run, or `None` for stage 2.
+    fn stage1(self) -> Option<TrainTarget> {
+        match self {
+            TrainArg::Depth => Some(TrainTarget::Depth),
+            TrainArg::Normals => Some(TrainTarget::Normals),
+            TrainArg::Consistency => Some(TrainTarget::Consistency),
+            TrainArg::Pose => None,
         }
     }
 }
@@ -305,8 +312,8 @@ enum Command {
         #[arg(long, default_value = "l515")]
         profile: String,
     },
-    /// Train TransNet's stage 1: depth completion, surface normals, then both with
-    /// cross-task consistency.
+    /// Train TransNet: stage 1 (depth completion, surface normals, then both with cross-task
+    /// consistency) or stage 2 (pose).
     Train {
         /// What to train.
         #[arg(value_enum)]
@@ -334,9 +341,17 @@ enum Command {
         /// Seed of the initial weights and the batches.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Patches per step.
-        #[arg(long, default_value_t = 8)]
-        batch: usize,
+        /// Patches (stage 1, default 8) or objects (pose, default 16) per step.
+        #[arg(long)]
+        batch: Option<usize>,
+        /// pose: folder of the stage-1 weights whose estimates it learns from (default: the
+        /// shipped assets/weights/stage1).
+        #[arg(long)]
+        stage1: Option<PathBuf>,
+        /// pose: transnet (Pointformer on the generalized point cloud) or baseline (3D-GCN
+        /// on the plain point cloud, GPV-Pose-like).
+        #[arg(long, default_value = "transnet")]
+        method: String,
         /// AdamW learning rate at the start (cosine decay to a tenth of it).
         #[arg(long, default_value_t = 1e-3)]
         lr: f64,
@@ -360,6 +375,32 @@ enum Command {
         /// into this PNG.
         #[arg(long, value_name = "PNG")]
         preview: Option<PathBuf>,
+    },
+    /// Score stage 2 on a test dataset: the paper's Tables 1–3 (3D IoU at 25/50/75 %, 5°5 cm,
+    /// 10°5 cm, 10°10 cm) per category.
+    EvalPose {
+        /// Method: transnet or baseline.
+        #[arg(long, default_value = "transnet")]
+        method: String,
+        /// Test dataset (from `clearbench dataset --split test`).
+        #[arg(long, default_value = "out/dataset-test")]
+        data: PathBuf,
+        /// Folder of the stage-2 weights pose.{json,bpk} (default: the shipped
+        /// assets/weights/stage2, or assets/weights/baseline).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Folder of the stage-1 weights (default: the shipped assets/weights/stage1).
+        #[arg(long)]
+        stage1: Option<PathBuf>,
+        /// Masks the patches are cut with: gt (ground truth, as the paper's tables).
+        #[arg(long, default_value = "gt")]
+        masks: String,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Seed of the point sampling.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
@@ -625,17 +666,48 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             overwrite,
             seed,
             batch,
+            stage1,
+            method,
             lr,
             checkpoint_every,
         } => {
+            let Some(stage1_target) = target.stage1() else {
+                let defaults = match method.as_str() {
+                    "transnet" => PoseTrainOptions::default(),
+                    "baseline" => PoseTrainOptions::baseline(),
+                    other => {
+                        return Err(TaskError::Usage(format!(
+                            "--method {other}: expected transnet or baseline"
+                        )));
+                    }
+                };
+                let options = PoseTrainOptions {
+                    steps,
+                    batch_size: batch.unwrap_or(16),
+                    learning_rate: lr,
+                    seed,
+                    checkpoint_every,
+                    ..defaults
+                };
+                let stage1 = stage1.unwrap_or_else(default_stage1_weights);
+                let (written, objects, secs) =
+                    train_stage2(&data, &stage1, &options, &out, resume, overwrite)?;
+                if let Some(weights) = written {
+                    println!(
+                        "trained pose on {objects} objects in {secs:.0} s: {}",
+                        weights.weights().display()
+                    );
+                }
+                return Ok(());
+            };
             let options = TrainOptions {
                 steps,
-                batch_size: batch,
+                batch_size: batch.unwrap_or(8),
                 learning_rate: lr,
                 final_learning_rate: lr / 10.0,
                 seed,
                 checkpoint_every,
-                ..TrainOptions::new(target.into())
+                ..TrainOptions::new(stage1_target)
             };
             let paths = RunPaths {
                 init: init.unwrap_or_else(|| out.clone()),
@@ -654,6 +726,39 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                     options.target.name(),
                     weights.weights().display()
                 );
+            }
+        }
+        Command::EvalPose {
+            method,
+            data,
+            weights,
+            stage1,
+            masks,
+            json,
+            seed,
+        } => {
+            let default_weights = match method.as_str() {
+                "transnet" => default_pose_weights(),
+                "baseline" => default_baseline_weights(),
+                other => {
+                    return Err(TaskError::Usage(format!(
+                        "--method {other}: expected transnet or baseline (the ablation trials \
+                         are not built yet)"
+                    )));
+                }
+            };
+            if masks != "gt" {
+                return Err(TaskError::Usage(format!(
+                    "--masks {masks}: only gt is built so far (the segmentation network is not)"
+                )));
+            }
+            let weights = weights.unwrap_or(default_weights);
+            let stage1 = stage1.unwrap_or_else(default_stage1_weights);
+            let (evaluation, info) = eval_pose(&data, &weights, &stage1, seed)?;
+            if json {
+                println!("{:#}", pose_json(&evaluation, &method, &masks));
+            } else {
+                print!("{}", pose_table(&evaluation, &method, &masks, info.images));
             }
         }
         Command::EvalDepth {
@@ -797,9 +902,10 @@ fn bench_options(
             rotation_deg: noise_rotation,
             scale_rel: noise_scale,
         },
-        PoseSourceArg::Transnet | PoseSourceArg::Baseline => {
+        PoseSourceArg::Transnet => PoseSource::Transnet,
+        PoseSourceArg::Baseline => {
             return Err(clearbench_tasks::TaskError::Usage(
-                "--pose-source transnet/baseline: the perception models are not built yet (use oracle or noisy-oracle)".into(),
+                "--pose-source baseline: the baseline is not built yet (use transnet, oracle or noisy-oracle)".into(),
             ));
         }
     };

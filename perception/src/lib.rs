@@ -9,9 +9,15 @@
 //! - [`losses`] and [`training`]: `L_d`, `L_s`, `L_con` and the three training runs;
 //! - [`metrics`] and [`evaluation`]: the depth and normal accuracy of the paper's Table 4.
 //!
-//! Stage 2 so far: the [`point_cloud`] (the generalized point cloud and `t_prior`) and the
-//! [`pose_geometry`] of its decoders and metrics (axis orthogonalisation, symmetric rotation
-//! error, exact 3D IoU).
+//! Stage 2:
+//! - [`point_cloud`]: the generalized point cloud and `t_prior`;
+//! - [`stage2`]: the Pointformer-style embedding, point pooling and the four decoders;
+//! - [`pose_geometry`]: axis orthogonalisation, symmetric rotation error, exact 3D IoU;
+//! - [`pose_training`]: the paper's loss, training runs and the pose metrics of Tables 1–3;
+//! - [`transnet`]: both stages on one image.
+//!
+//! Not yet built: the baseline, the 3D-GCN embedding, the ablation trials and the learned
+//! instance segmentation (objects come with their masks).
 //!
 //! Like `clearbench-robot`, this crate never depends on the simulator: it would run on a real
 //! Fetch.
@@ -25,8 +31,11 @@ pub mod nets;
 pub mod patch;
 pub mod point_cloud;
 pub mod pose_geometry;
+pub mod pose_training;
 pub mod stage1;
+pub mod stage2;
 pub mod training;
+pub mod transnet;
 
 pub use burn::tensor::Device;
 pub use dataset::{CATEGORY_NAMES, DatasetInfo, ObjectAnnotation, Pose, RgbdImage};

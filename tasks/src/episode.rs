@@ -44,6 +44,10 @@ pub enum PoseSource {
         /// Relative scale noise σ.
         scale_rel: f64,
     },
+    /// TransNet on the head camera's `l515` frame, from the shipped weights; objects cut out
+    /// by their ground-truth masks. The object is not looked at again in the hand: its grasp
+    /// is trusted.
+    Transnet,
 }
 
 /// How far the estimate was from the truth.
@@ -61,12 +65,17 @@ impl PoseSource {
     /// The estimate of an object with pose `truth` and `size`, drawn with `seed`.
     fn estimate(
         &self,
+        world: &mut SimWorld,
+        instance: &str,
         truth: &Isometry3<f64>,
         size: [f64; 3],
         seed: u64,
-    ) -> (Isometry3<f64>, [f64; 3]) {
-        match *self {
+    ) -> Result<(Isometry3<f64>, [f64; 3]), TaskError> {
+        Ok(match *self {
             PoseSource::Oracle => (*truth, size),
+            PoseSource::Transnet => {
+                crate::transnet_source::transnet_estimate(world, instance, seed)?
+            }
             PoseSource::NoisyOracle {
                 translation_m,
                 rotation_deg,
@@ -94,7 +103,12 @@ impl PoseSource {
                 );
                 (pose, size.map(|s| s * scale.max(0.1)))
             }
-        }
+        })
+    }
+
+    /// Whether the object is looked at again once in the hand.
+    fn looks_in_hand(&self) -> bool {
+        !matches!(self, PoseSource::Transnet)
     }
 }
 
@@ -147,14 +161,14 @@ const POUR_CLEARANCE_M: f64 = 0.03;
 
 /// The pose source's estimate of `instance` in `world`, and how far it is from the truth.
 fn estimate_in(
-    world: &SimWorld,
+    world: &mut SimWorld,
     instance: &str,
     pose_source: &PoseSource,
     seed: u64,
 ) -> Result<(ObjectEstimate, PoseError), TaskError> {
     let size = world.objects()[instance].size();
     let truth = world.body_pose(instance)?;
-    let (world_from_object, size_m) = pose_source.estimate(&truth, size, seed);
+    let (world_from_object, size_m) = pose_source.estimate(world, instance, &truth, size, seed)?;
     let pose_error = PoseError {
         translation_m: (world_from_object.translation.vector - truth.translation.vector).norm(),
         rotation_deg: (world_from_object.rotation * Vector3::z())
@@ -322,12 +336,12 @@ impl Scene {
 
     /// The pose source's estimate of `instance`, and how far it is from the truth.
     fn estimate(
-        &self,
+        &mut self,
         instance: &str,
         pose_source: &PoseSource,
         seed: u64,
     ) -> Result<(ObjectEstimate, PoseError), TaskError> {
-        estimate_in(&self.world, instance, pose_source, seed)
+        estimate_in(&mut self.world, instance, pose_source, seed)
     }
 
     /// A side grasp of `target` that the arm reaches (checked by running the IK kinematically
@@ -584,7 +598,14 @@ fn pick_and_place_in(
     scene.settle(0.3)?;
     let mut obstacles = Vec::new();
     for (k, name) in distractors.iter().enumerate() {
-        obstacles.push(scene.estimate(name, pose_source, seed ^ (k as u64 + 1))?.0);
+        match scene.estimate(name, pose_source, seed ^ (k as u64 + 1)) {
+            Ok((estimate, _)) => obstacles.push(estimate),
+            // A camera misses what it cannot see: the plan then does not avoid it.
+            Err(e) if *pose_source == PoseSource::Transnet => {
+                scene.event(EventLevel::Warning, &format!("{e}; not avoided"));
+            }
+            Err(e) => return Err(e),
+        }
     }
     // Carry above the tallest distractor.
     let tallest = models[1..].iter().map(|m| m.size()[2]).fold(0.0, f64::max);
@@ -622,6 +643,9 @@ fn pick_and_place_in(
     // the fingers.
     let mut grasp = grasp;
     let look_in_hand = |world: &mut SimWorld, grasp: &mut GraspPlan, k: u64| {
+        if !pose_source.looks_in_hand() {
+            return Ok(());
+        }
         let (in_hand, _) = estimate_in(world, instance, pose_source, seed ^ (0x1a_4d + k))?;
         let world_from_gripper = world.link_pose(GRIPPER_LINK)?;
         grasp.gripper_from_object = world_from_gripper.inverse() * in_hand.world_from_object;

@@ -24,10 +24,12 @@ mod demo;
 mod episode;
 mod error;
 mod objects_info;
+mod pose_cmd;
 pub mod record;
 mod render_cmd;
 mod simulate;
 mod stage1_cmd;
+mod transnet_source;
 mod urdf_info;
 mod view_cmd;
 
@@ -47,13 +49,14 @@ pub use episode::{
 };
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
+pub use pose_cmd::{eval_pose, pose_json, pose_table, read_pose_samples, train_stage2};
 pub use render_cmd::{
     HEAD_TILT_RAD, RenderOptions, frame_meta, instance_colour, render_scene, write_frame,
 };
 pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
 pub use stage1_cmd::{
-    default_stage1_weights, eval_depth, evaluation_json, evaluation_table, read_samples,
-    rerun_layout, train_stage1,
+    default_baseline_weights, default_pose_weights, default_stage1_weights, eval_depth,
+    evaluation_json, evaluation_table, read_samples, rerun_layout, train_stage1,
 };
 pub use urdf_info::{UrdfReport, parse_joint_values, urdf_report};
 pub use view_cmd::{ReplaySummary, ViewTarget, replay_mcap, rerun_on_path};

@@ -19,17 +19,42 @@ pub fn default_stage1_weights() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage1")
 }
 
+/// The shipped stage-2 weights.
+pub fn default_pose_weights() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage2")
+}
+
+/// The shipped baseline weights (3D-GCN on the plain point cloud).
+pub fn default_baseline_weights() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/baseline")
+}
+
 /// The Rerun viewer layout for episode recordings, `assets/rerun/episode.rbl`.
 pub fn rerun_layout() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/rerun/episode.rbl")
 }
 
-fn bar(len: usize, template: &str) -> ProgressBar {
+pub(crate) fn bar(len: usize, template: &str) -> ProgressBar {
     let bar = ProgressBar::new(len as u64);
     bar.set_style(
         ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
+}
+
+/// Refuses a run of no steps, empty batches or a learning rate that is not positive.
+pub(crate) fn check_run(steps: usize, batch: usize, learning_rate: f64) -> Result<(), TaskError> {
+    if steps == 0 || batch == 0 {
+        return Err(TaskError::Usage(
+            "--steps and --batch must be at least 1".into(),
+        ));
+    }
+    if !(learning_rate.is_finite() && learning_rate > 0.0) {
+        return Err(TaskError::Usage(format!(
+            "--lr {learning_rate}: expected a positive number"
+        )));
+    }
+    Ok(())
 }
 
 /// Reads the `size × size` patches of every object of the dataset at `dir`, with a progress
@@ -58,17 +83,7 @@ pub fn train_stage1(
     options: &TrainOptions,
     paths: &RunPaths,
 ) -> Result<(TrainEnd, usize, f64), TaskError> {
-    if options.steps == 0 || options.batch_size == 0 {
-        return Err(TaskError::Usage(
-            "--steps and --batch must be at least 1".into(),
-        ));
-    }
-    if !(options.learning_rate.is_finite() && options.learning_rate > 0.0) {
-        return Err(TaskError::Usage(format!(
-            "--lr {}: expected a positive number",
-            options.learning_rate
-        )));
-    }
+    check_run(options.steps, options.batch_size, options.learning_rate)?;
     // Refuse before the minutes of reading, not after.
     paths.check_overwrite(options.target)?;
     let loaded = read_samples(data, options.patch_size)?;

@@ -1,0 +1,686 @@
+//! TransNet's second stage: from an object's generalized point cloud to its 6D pose and 3D
+//! scale (the paper's equations 3–9).
+//!
+//! - Embedding: a Pointformer-style multi-stage transformer over the points, each stage one
+//!   self-attention encoder layer; the stages' outputs are concatenated into the local
+//!   features `P_emb` (`[batch, n, stages · width]`).
+//! - Point pooling: an MLP and a max over the points gives `P_global`; `P_concat = [P_emb,
+//!   P_global, P_c]` with the one-hot category (equation 4).
+//! - Four decoders, per-point MLPs averaged over the points: the translation residual over
+//!   `t_prior` (which also sees the points themselves, equation 5), the x- and z-axis each
+//!   with a confidence (equation 6), and the scale residual over the category's mean scale
+//!   (equation 8).
+//!
+//! Residuals are learned in units of [`RESIDUAL_SCALE_M`]. The network sees each cloud
+//! centred: ray directions minus their mean (×[`RAY_GAIN`]) and depth minus its mean (in
+//! [`crate::stage1::DEPTH_SCALE_M`]), so that one network serves every distance.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::transformer::{
+    TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput,
+};
+use burn::nn::{Linear, LinearConfig, Relu};
+use burn::tensor::activation::sigmoid;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use crate::PerceptionError;
+use crate::point_cloud::{GeneralizedPointCloud, POINT_CHANNELS};
+use crate::pose_geometry::orthogonalise;
+use crate::stage1::DEPTH_SCALE_M;
+
+/// Categories the decoders know, in [`crate::CATEGORY_NAMES`] order.
+pub const CATEGORIES: usize = 3;
+/// Unit of the translation and scale residuals, m.
+pub const RESIDUAL_SCALE_M: f32 = 0.1;
+/// Gain on the centred ray directions of the network's input.
+pub const RAY_GAIN: f32 = 10.0;
+/// Whether each category is symmetric about its z axis (all three are): only the z axis is
+/// defined, and the x-axis terms drop out of the losses and metrics.
+pub const SYMMETRIC: [bool; CATEGORIES] = [true, true, true];
+
+/// How the points are embedded.
+#[derive(Config, Debug, PartialEq, Eq, Copy)]
+pub enum Embedding {
+    /// Multi-stage transformer (TransNet's).
+    Pointformer,
+    /// 3D-GCN-style neighbourhood convolutions (the ablation's and the baseline's).
+    Gcn,
+}
+
+/// What each point carries into the network.
+#[derive(Config, Debug, PartialEq, Eq, Copy)]
+pub enum CloudInput {
+    /// The generalized point cloud: RGB, ray direction, completed depth, normal (10).
+    Generalized,
+    /// A plain point cloud: completed depth × ray direction, the 3D point (3), as GPV-Pose.
+    Plain,
+}
+
+impl CloudInput {
+    /// Channels per point.
+    pub fn channels(self) -> usize {
+        match self {
+            CloudInput::Generalized => POINT_CHANNELS,
+            CloudInput::Plain => 3,
+        }
+    }
+}
+
+/// The architecture of the stage-2 network.
+#[derive(Config, Debug, PartialEq)]
+pub struct PoseNetConfig {
+    /// Points per cloud.
+    #[config(default = 256)]
+    pub points: usize,
+    /// Embedding of the points.
+    #[config(default = "Embedding::Pointformer")]
+    pub embedding: Embedding,
+    /// What each point carries.
+    #[config(default = "CloudInput::Generalized")]
+    pub input: CloudInput,
+    /// Neighbours of each point in the 3D-GCN embedding.
+    #[config(default = 10)]
+    pub neighbours: usize,
+    /// Support directions of each 3D-GCN layer.
+    #[config(default = 3)]
+    pub supports: usize,
+    /// Width of the transformer stages.
+    #[config(default = 64)]
+    pub width: usize,
+    /// Attention heads per stage.
+    #[config(default = 4)]
+    pub heads: usize,
+    /// Transformer stages.
+    #[config(default = 2)]
+    pub stages: usize,
+    /// Width of the global feature.
+    #[config(default = 128)]
+    pub global: usize,
+    /// Hidden width of the decoders.
+    #[config(default = 128)]
+    pub hidden: usize,
+    /// Mean 3D scale of each category's training instances, m (`s_prior`).
+    pub scale_prior_m: Vec<[f32; 3]>,
+}
+
+/// Two linear layers with a ReLU between them, applied to every point.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    first: Linear,
+    second: Linear,
+    act: Relu,
+}
+
+impl Mlp {
+    fn new(input: usize, hidden: usize, output: usize, device: &Device) -> Self {
+        Self {
+            first: LinearConfig::new(input, hidden).init(device),
+            second: LinearConfig::new(hidden, output).init(device),
+            act: Relu::new(),
+        }
+    }
+
+    /// # Shapes
+    /// `[batch, n, input]` → `[batch, n, output]`.
+    fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        self.second.forward(self.act.forward(self.first.forward(x)))
+    }
+}
+
+/// One 3D-GCN-style layer: each point's neighbours, weighted by how well the direction to
+/// them matches each of the layer's learned support directions (`ReLU(d̂ᵢⱼ · k̂ₛ)`), are
+/// transformed per support and max-pooled; the supports are summed and the point's own
+/// transform added (3D-GCN's convolution, Lin et al. 2020).
+#[derive(Module, Debug)]
+pub struct GcnLayer {
+    directions: burn::module::Param<Tensor<2>>,
+    neighbour: Linear,
+    centre: Linear,
+    act: Relu,
+    supports: usize,
+    output: usize,
+}
+
+impl GcnLayer {
+    fn new(input: usize, output: usize, supports: usize, device: &Device) -> Self {
+        let directions = Tensor::random(
+            [3, supports],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            device,
+        );
+        Self {
+            directions: burn::module::Param::from_tensor(directions),
+            neighbour: LinearConfig::new(input, supports * output).init(device),
+            centre: LinearConfig::new(input, output).init(device),
+            act: Relu::new(),
+            supports,
+            output,
+        }
+    }
+
+    /// # Shapes
+    /// `x` `[batch, n, input]`, `directions` (unit, to each neighbour) `[batch, n·k, 3]`,
+    /// `neighbours` (indices into the points, repeated over `supports · output` channels)
+    /// `[batch, n·k, supports · output]` → `[batch, n, output]`.
+    fn forward(
+        &self,
+        x: Tensor<3>,
+        directions: Tensor<3>,
+        neighbours: Tensor<3, Int>,
+    ) -> Tensor<3> {
+        let [batch, n, _] = x.dims();
+        let k = directions.dims()[1] / n.max(1);
+        let (s, o) = (self.supports, self.output);
+        let kernel = unit_columns(self.directions.val());
+        // [batch, n·k, s]: how well each neighbour's direction matches each support.
+        let theta = self
+            .act
+            .forward(directions.matmul(kernel.unsqueeze_dim::<3>(0).repeat_dim(0, batch)));
+        let transformed = self.neighbour.forward(x.clone()).gather(1, neighbours);
+        let weighted =
+            transformed.reshape([batch, n * k, s, o]) * theta.reshape([batch, n * k, s, 1]);
+        let pooled = weighted.reshape([batch, n, k, s * o]).max_dim(2);
+        let summed = pooled
+            .reshape([batch, n, s, o])
+            .sum_dim(2)
+            .reshape([batch, n, o]);
+        self.act.forward(summed + self.centre.forward(x))
+    }
+}
+
+/// Columns of `m` scaled to unit length.
+fn unit_columns(m: Tensor<2>) -> Tensor<2> {
+    let norm = m.clone().powf_scalar(2.0).sum_dim(0).sqrt().clamp_min(1e-6);
+    m / norm
+}
+
+/// The stage-2 network.
+#[derive(Module, Debug)]
+pub struct PoseNet {
+    input: Linear,
+    stages: Vec<TransformerEncoder>,
+    gcn: Vec<GcnLayer>,
+    pool: Mlp,
+    translation: Mlp,
+    axis_x: Mlp,
+    axis_z: Mlp,
+    scale: Mlp,
+}
+
+/// The raw outputs of a batch.
+#[derive(Clone, Debug)]
+pub struct PoseOutput {
+    /// Translation residual, in [`RESIDUAL_SCALE_M`]: `[batch, 3]`.
+    pub translation: Tensor<2>,
+    /// x-axis estimate (not normalised): `[batch, 3]`.
+    pub axis_x: Tensor<2>,
+    /// z-axis estimate (not normalised): `[batch, 3]`.
+    pub axis_z: Tensor<2>,
+    /// Confidences in `(0, 1)`: `[batch, 1]` each.
+    pub confidence_x: Tensor<2>,
+    /// See `confidence_x`.
+    pub confidence_z: Tensor<2>,
+    /// Scale residual, in [`RESIDUAL_SCALE_M`]: `[batch, 3]`.
+    pub scale: Tensor<2>,
+}
+
+impl PoseNetConfig {
+    /// The default architecture with the given scale priors.
+    pub fn standard(scale_prior_m: Vec<[f32; 3]>) -> Self {
+        Self::new(scale_prior_m)
+    }
+
+    /// Width of `P_concat`.
+    fn concat_width(&self) -> usize {
+        self.stages * self.width + self.global + CATEGORIES
+    }
+
+    /// A network with seeded random weights (seed the device first).
+    pub fn init(&self, device: &Device) -> PoseNet {
+        let local = self.stages * self.width;
+        let concat = self.concat_width();
+        let pointformer = self.embedding == Embedding::Pointformer;
+        PoseNet {
+            input: LinearConfig::new(self.input.channels(), self.width).init(device),
+            stages: (0..self.stages)
+                .filter(|_| pointformer)
+                .map(|_| {
+                    TransformerEncoderConfig::new(self.width, 2 * self.width, self.heads, 1)
+                        .with_dropout(0.0)
+                        .with_norm_first(true)
+                        .init(device)
+                })
+                .collect(),
+            gcn: (0..self.stages)
+                .filter(|_| !pointformer)
+                .map(|_| GcnLayer::new(self.width, self.width, self.supports, device))
+                .collect(),
+            pool: Mlp::new(local, self.global, self.global, device),
+            translation: Mlp::new(concat + self.input.channels(), self.hidden, 3, device),
+            axis_x: Mlp::new(concat, self.hidden, 4, device),
+            axis_z: Mlp::new(concat, self.hidden, 4, device),
+            scale: Mlp::new(concat, self.hidden, 3, device),
+        }
+    }
+}
+
+impl PoseNet {
+    /// The network on a stacked batch (see [`stack_clouds`]).
+    pub fn forward(&self, input: PoseInput) -> PoseOutput {
+        let PoseInput {
+            points,
+            category,
+            directions,
+            neighbours,
+        } = input;
+        let [batch, n, _] = points.dims();
+        // Embedding: P_emb, the stages' outputs side by side.
+        let mut x = self.input.forward(points.clone());
+        let mut locals = Vec::with_capacity(self.stages.len() + self.gcn.len());
+        for stage in &self.stages {
+            x = stage.forward(TransformerEncoderInput::new(x));
+            locals.push(x.clone());
+        }
+        if let (Some(directions), Some(neighbours)) = (directions, neighbours) {
+            let [_, nk] = neighbours.dims();
+            for layer in &self.gcn {
+                let index = neighbours
+                    .clone()
+                    .reshape([batch, nk, 1])
+                    .repeat_dim(2, layer.supports * layer.output);
+                x = layer.forward(x, directions.clone(), index);
+                locals.push(x.clone());
+            }
+        }
+        let local = Tensor::cat(locals, 2);
+        // Point pooling and P_concat.
+        let global = self.pool.forward(local.clone()).max_dim(1).repeat_dim(1, n);
+        let one_hot = category.unsqueeze_dim::<3>(1).repeat_dim(1, n);
+        let concat = Tensor::cat(vec![local, global, one_hot], 2);
+        // Decoders, averaged over the points.
+        let mean = |t: Tensor<3>, width: usize| t.mean_dim(1).reshape([batch, width]);
+        let translation = mean(
+            self.translation
+                .forward(Tensor::cat(vec![concat.clone(), points], 2)),
+            3,
+        );
+        let ax = mean(self.axis_x.forward(concat.clone()), 4);
+        let az = mean(self.axis_z.forward(concat.clone()), 4);
+        let scale = mean(self.scale.forward(concat), 3);
+        PoseOutput {
+            translation,
+            axis_x: ax.clone().slice([0..batch, 0..3]),
+            axis_z: az.clone().slice([0..batch, 0..3]),
+            confidence_x: sigmoid(ax.slice([0..batch, 3..4])),
+            confidence_z: sigmoid(az.slice([0..batch, 3..4])),
+            scale,
+        }
+    }
+}
+
+/// A batch stacked for the network.
+#[derive(Clone, Debug)]
+pub struct PoseInput {
+    /// Per point, centred (see the module docs): `[batch, n, channels]`.
+    pub points: Tensor<3>,
+    /// One-hot categories: `[batch, CATEGORIES]`.
+    pub category: Tensor<2>,
+    /// 3D-GCN only: unit direction from each point to each of its neighbours, `[batch, n·k, 3]`.
+    pub directions: Option<Tensor<3>>,
+    /// 3D-GCN only: the neighbours' indices, `[batch, n·k]`.
+    pub neighbours: Option<Tensor<2, Int>>,
+}
+
+/// The network's input for one cloud: `[n, input.channels()]`, centred (see the module docs).
+pub fn network_points(cloud: &GeneralizedPointCloud, input: CloudInput) -> Vec<f32> {
+    if input == CloudInput::Plain {
+        let prior = cloud.translation_prior_m;
+        return cloud
+            .points_m
+            .iter()
+            .flat_map(|p| (0..3).map(move |c| (p[c] - prior[c]) / RESIDUAL_SCALE_M))
+            .collect();
+    }
+    let n = cloud.len().max(1) as f32;
+    let mut mean = [0.0f32; POINT_CHANNELS];
+    for point in cloud.features.chunks_exact(POINT_CHANNELS) {
+        for (m, x) in mean.iter_mut().zip(point) {
+            *m += x / n;
+        }
+    }
+    let mut out = cloud.features.clone();
+    for point in out.chunks_exact_mut(POINT_CHANNELS) {
+        for c in 3..6 {
+            point[c] = (point[c] - mean[c]) * RAY_GAIN;
+        }
+        point[6] = (point[6] - mean[6]) / DEPTH_SCALE_M;
+    }
+    out
+}
+
+/// The `k` nearest other points of every point of `cloud` (3D distance, ties by index) and
+/// the unit direction to each: `(indices [n·k], directions [n·k·3])`.
+pub fn neighbourhoods(cloud: &GeneralizedPointCloud, k: usize) -> (Vec<i64>, Vec<f32>) {
+    let p = &cloud.points_m;
+    let n = p.len();
+    let mut indices = Vec::with_capacity(n * k);
+    let mut directions = Vec::with_capacity(n * k * 3);
+    let mut order: Vec<(f32, usize)> = Vec::with_capacity(n);
+    for i in 0..n {
+        order.clear();
+        order.extend((0..n).filter(|&j| j != i).map(|j| {
+            let d: f32 = (0..3).map(|c| (p[j][c] - p[i][c]).powi(2)).sum();
+            (d, j)
+        }));
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for q in 0..k {
+            // Clouds of fewer than k + 1 points repeat their neighbours.
+            let j = order.get(q % order.len().max(1)).map_or(i, |o| o.1);
+            indices.push(j as i64);
+            let d = [0, 1, 2].map(|c| p[j][c] - p[i][c]);
+            let norm = d.iter().map(|x| x * x).sum::<f32>().sqrt();
+            directions.extend(d.map(|x| if norm > 1e-9 { x / norm } else { 0.0 }));
+        }
+    }
+    (indices, directions)
+}
+
+/// One object's estimate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseEstimate {
+    /// Category index (0-based, [`crate::CATEGORY_NAMES`] order).
+    pub category: usize,
+    /// Pose of the object's frame (centre, z its symmetry axis) in the camera frame.
+    pub camera_from_object: Isometry3<f64>,
+    /// 3D scale `[x, y, z]`, m.
+    pub size_m: Vector3<f64>,
+    /// Confidences of the x and z axes.
+    pub confidence: [f64; 2],
+}
+
+/// Decodes the outputs for the object of `category` whose cloud had `translation_prior_m`:
+/// residuals added to the priors, axes made perpendicular. For the symmetric categories the
+/// z axis is kept and x is only made perpendicular to it; otherwise [`orthogonalise`] shares
+/// the correction by confidence. `None` with a reason for degenerate axes.
+#[allow(clippy::too_many_arguments, reason = "one object's decoded outputs")]
+pub fn decode(
+    config: &PoseNetConfig,
+    category: usize,
+    translation_prior_m: [f32; 3],
+    translation: [f32; 3],
+    axis_x: [f32; 3],
+    axis_z: [f32; 3],
+    confidence: [f32; 2],
+    scale: [f32; 3],
+) -> Result<PoseEstimate, PerceptionError> {
+    let v = |a: [f32; 3]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+    let (x, z) = (v(axis_x), v(axis_z));
+    let [cx, cz] = confidence.map(|c| c as f64);
+    let symmetric = SYMMETRIC.get(category).copied().unwrap_or(false);
+    let rotation = if symmetric {
+        let z = z
+            .try_normalize(1e-9)
+            .ok_or_else(|| PerceptionError::Invalid("the z-axis estimate is zero".into()))?;
+        // Any x perpendicular to z will do: the one nearest the estimate, else the camera's.
+        let x = [x, Vector3::x(), Vector3::y()]
+            .into_iter()
+            .find_map(|c| (c - z * z.dot(&c)).try_normalize(1e-6))
+            .ok_or_else(|| PerceptionError::Invalid("no x axis perpendicular to z".into()))?;
+        Rotation3::from_basis_unchecked(&[x, z.cross(&x), z])
+    } else {
+        orthogonalise(x, cx, z, cz).ok_or_else(|| {
+            PerceptionError::Invalid("the axis estimates are parallel or zero".into())
+        })?
+    };
+    let prior = config.scale_prior_m.get(category).ok_or_else(|| {
+        PerceptionError::Invalid(format!("no scale prior for category {category}"))
+    })?;
+    let r = RESIDUAL_SCALE_M as f64;
+    let t = v(translation_prior_m) + v(translation) * r;
+    let size = (v(*prior) + v(scale) * r).map(|s| s.max(1e-3));
+    if !(t.iter().all(|c| c.is_finite()) && size.iter().all(|c| c.is_finite())) {
+        return Err(PerceptionError::Invalid(
+            "the estimate is not finite".into(),
+        ));
+    }
+    Ok(PoseEstimate {
+        category,
+        camera_from_object: Isometry3::from_parts(
+            Translation3::from(t),
+            UnitQuaternion::from_rotation_matrix(&rotation),
+        ),
+        size_m: size,
+        confidence: [cx, cz],
+    })
+}
+
+/// Stacks clouds into the network's input for `config`.
+pub fn stack_clouds(
+    config: &PoseNetConfig,
+    clouds: &[&GeneralizedPointCloud],
+    categories: &[usize],
+    device: &Device,
+) -> PoseInput {
+    let (b, n) = (clouds.len(), clouds.first().map_or(0, |c| c.len()));
+    let channels = config.input.channels();
+    let mut points = Vec::with_capacity(b * n * channels);
+    for cloud in clouds {
+        points.extend(network_points(cloud, config.input));
+    }
+    let mut one_hot = vec![0.0f32; b * CATEGORIES];
+    for (k, &c) in categories.iter().enumerate() {
+        one_hot[k * CATEGORIES + c.min(CATEGORIES - 1)] = 1.0;
+    }
+    let (directions, neighbours) = if config.embedding == Embedding::Gcn {
+        let k = config.neighbours.max(1);
+        let mut indices = Vec::with_capacity(b * n * k);
+        let mut directions = Vec::with_capacity(b * n * k * 3);
+        for cloud in clouds {
+            let (i, d) = neighbourhoods(cloud, k);
+            indices.extend(i);
+            directions.extend(d);
+        }
+        (
+            Some(Tensor::from_data(
+                TensorData::new(directions, [b, n * k, 3]),
+                device,
+            )),
+            Some(Tensor::from_data(
+                TensorData::new(indices, [b, n * k]),
+                device,
+            )),
+        )
+    } else {
+        (None, None)
+    };
+    PoseInput {
+        points: Tensor::from_data(TensorData::new(points, [b, n, channels]), device),
+        category: Tensor::from_data(TensorData::new(one_hot, [b, CATEGORIES]), device),
+        directions,
+        neighbours,
+    }
+}
+
+/// A stage-2 network ready for inference.
+#[derive(Debug)]
+pub struct Stage2 {
+    /// The architecture and priors.
+    pub config: PoseNetConfig,
+    /// The network.
+    pub model: PoseNet,
+}
+
+impl Stage2 {
+    /// Estimates each cloud's pose; one result per cloud, an error with its reason where the
+    /// decoding fails.
+    pub fn estimate(
+        &self,
+        clouds: &[&GeneralizedPointCloud],
+        categories: &[usize],
+        device: &Device,
+    ) -> Result<Vec<Result<PoseEstimate, PerceptionError>>, PerceptionError> {
+        if clouds.is_empty() {
+            return Ok(Vec::new());
+        }
+        if clouds.len() != categories.len() {
+            return Err(PerceptionError::Invalid(format!(
+                "{} clouds for {} categories",
+                clouds.len(),
+                categories.len()
+            )));
+        }
+        if let Some(bad) = clouds.iter().find(|c| c.len() != clouds[0].len()) {
+            return Err(PerceptionError::Invalid(format!(
+                "clouds of {} and {} points in one batch",
+                clouds[0].len(),
+                bad.len()
+            )));
+        }
+        let out = self
+            .model
+            .forward(stack_clouds(&self.config, clouds, categories, device));
+        let read = |t: Tensor<2>| {
+            t.into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| PerceptionError::Invalid(format!("tensor readback: {e:?}")))
+        };
+        let (t, ax, az) = (read(out.translation)?, read(out.axis_x)?, read(out.axis_z)?);
+        let (cx, cz, s) = (
+            read(out.confidence_x)?,
+            read(out.confidence_z)?,
+            read(out.scale)?,
+        );
+        let three = |v: &[f32], k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+        Ok((0..clouds.len())
+            .map(|k| {
+                decode(
+                    &self.config,
+                    categories[k],
+                    clouds[k].translation_prior_m,
+                    three(&t, k),
+                    three(&ax, k),
+                    three(&az, k),
+                    [cx[k], cz[k]],
+                    three(&s, k),
+                )
+            })
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> PoseNetConfig {
+        PoseNetConfig::standard(vec![[0.1, 0.1, 0.1], [0.08, 0.08, 0.1], [0.07, 0.07, 0.15]])
+    }
+
+    /// Residuals are added to the priors in units of `RESIDUAL_SCALE_M`, and a symmetric
+    /// category keeps its z axis exactly.
+    #[test]
+    fn decode_adds_residuals_and_keeps_z_for_symmetric_objects() {
+        let e = decode(
+            &config(),
+            1,
+            [0.1, -0.2, 0.9],
+            [0.5, 0.0, 0.2],
+            [1.0, 0.0, 0.3],
+            [0.0, 0.0, 2.0],
+            [0.9, 0.4],
+            [0.1, 0.0, -0.2],
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let t = e.camera_from_object.translation.vector;
+        assert!((t - Vector3::new(0.15, -0.2, 0.92)).norm() < 1e-6);
+        assert!((e.size_m - Vector3::new(0.09, 0.08, 0.08)).norm() < 1e-6);
+        let z = e.camera_from_object.rotation * Vector3::z();
+        let x = e.camera_from_object.rotation * Vector3::x();
+        assert!((z - Vector3::z()).norm() < 1e-9);
+        // x: (1, 0, 0.3) without its z part.
+        assert!((x - Vector3::x()).norm() < 1e-9);
+        assert!(
+            decode(
+                &config(),
+                0,
+                [0.0; 3],
+                [0.0; 3],
+                [1.0, 0.0, 0.0],
+                [0.0; 3],
+                [0.5; 2],
+                [0.0; 3]
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn forward_has_the_documented_shapes() {
+        let device = Device::default();
+        device.seed(3);
+        let net = PoseNetConfig {
+            points: 16,
+            width: 16,
+            heads: 2,
+            ..config()
+        }
+        .init(&device);
+        let input = PoseInput {
+            points: Tensor::<3>::ones([2, 16, POINT_CHANNELS], &device),
+            category: Tensor::<2>::ones([2, CATEGORIES], &device),
+            directions: None,
+            neighbours: None,
+        };
+        let out = net.forward(input);
+        assert_eq!(out.translation.dims(), [2, 3]);
+        assert_eq!(out.axis_x.dims(), [2, 3]);
+        assert_eq!(out.confidence_z.dims(), [2, 1]);
+        assert_eq!(out.scale.dims(), [2, 3]);
+    }
+
+    fn line_cloud(n: usize) -> GeneralizedPointCloud {
+        GeneralizedPointCloud {
+            features: vec![0.5; n * POINT_CHANNELS],
+            pixels: (0..n).collect(),
+            points_m: (0..n).map(|k| [k as f32 * 0.01, 0.0, 1.0]).collect(),
+            translation_prior_m: [(n - 1) as f32 * 0.005, 0.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn neighbourhoods_are_the_nearest_points_with_their_directions() {
+        let (index, direction) = neighbourhoods(&line_cloud(4), 2);
+        assert_eq!(index, vec![1, 2, 0, 2, 1, 3, 2, 1]);
+        assert_eq!(&direction[..3], &[1.0, 0.0, 0.0]);
+        assert_eq!(&direction[18..21], &[-1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn the_gcn_baseline_runs_on_plain_clouds() {
+        let device = Device::default();
+        device.seed(5);
+        let config = PoseNetConfig {
+            points: 12,
+            width: 8,
+            neighbours: 3,
+            supports: 2,
+            embedding: Embedding::Gcn,
+            input: CloudInput::Plain,
+            ..config()
+        };
+        let net = config.init(&device);
+        let cloud = line_cloud(12);
+        let input = stack_clouds(&config, &[&cloud, &cloud], &[0, 2], &device);
+        assert_eq!(input.points.dims(), [2, 12, 3]);
+        let out = net.forward(input);
+        assert_eq!(out.axis_z.dims(), [2, 3]);
+        let stage2 = Stage2 {
+            config,
+            model: net,
+        };
+        let estimates = stage2.estimate(&[&cloud], &[1], &device);
+        assert!(estimates.is_ok_and(|e| e.len() == 1 && e[0].is_ok()));
+    }
+}

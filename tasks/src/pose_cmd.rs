@@ -1,0 +1,170 @@
+//! `clearbench train pose` and `clearbench eval-pose`: TransNet's second stage trained and
+//! scored on datasets that `clearbench dataset` renders, from the shipped stage 1.
+
+use std::io::IsTerminal;
+use std::path::Path;
+use std::time::Instant;
+
+use clearbench_perception::pose_training::{
+    POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions, evaluate_pose,
+    load_pose_samples, load_stage2, train_pose,
+};
+use clearbench_perception::stage1::load_consistency;
+use clearbench_perception::{CATEGORY_NAMES, DatasetInfo, Device, WeightsPath};
+use serde_json::{Value, json};
+
+use crate::TaskError;
+use crate::stage1_cmd::{bar, check_run};
+
+/// Every object of the dataset at `data` with its stage-1 estimate from the weights in
+/// `stage1`, with a progress bar.
+pub fn read_pose_samples(
+    data: &Path,
+    stage1: &Path,
+    device: &Device,
+) -> Result<(DatasetInfo, Vec<PoseSample>), TaskError> {
+    let stage1 = load_consistency(stage1, device)?;
+    let info = DatasetInfo::read(data)?;
+    let progress = bar(
+        info.images,
+        "reading and running stage 1 {bar:30} {pos}/{len} images  eta {eta}",
+    );
+    let (info, samples, _) = load_pose_samples(data, &stage1, device, &|| progress.inc(1))?;
+    progress.finish_and_clear();
+    if samples.is_empty() {
+        return Err(TaskError::Usage(format!(
+            "{}: no object of the dataset has a usable patch",
+            data.display()
+        )));
+    }
+    Ok((info, samples))
+}
+
+/// Trains stage 2 on the dataset at `data` into `out`, with a progress display. Returns the
+/// weights (or `None` when stopped), the objects trained on and the seconds taken.
+pub fn train_stage2(
+    data: &Path,
+    stage1: &Path,
+    options: &PoseTrainOptions,
+    out: &Path,
+    resume: bool,
+    overwrite: bool,
+) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
+    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    let weights = WeightsPath::new(out, POSE_WEIGHTS).weights();
+    if weights.exists() && !overwrite {
+        return Err(TaskError::Usage(format!(
+            "{} exists: pass --overwrite to replace it, or choose another --out",
+            weights.display()
+        )));
+    }
+    let device = clearbench_perception::stage1::compute_device();
+    let (_, samples) = read_pose_samples(data, stage1, &device)?;
+    let progress = bar(
+        options.steps,
+        "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}",
+    );
+    let started = Instant::now();
+    let log_every = (!std::io::stderr().is_terminal()).then_some((options.steps / 20).max(1));
+    let mut smoothed: Option<[f32; 4]> = None;
+    let written = train_pose(&samples, options, out, resume, &mut |r| {
+        let now = [r.loss, r.terms.translation, r.terms.axis_z, r.terms.scale];
+        let s = smoothed.map_or(now, |s| [0, 1, 2, 3].map(|k| 0.95 * s[k] + 0.05 * now[k]));
+        smoothed = Some(s);
+        let message = format!(
+            "loss {:.3e}  L_t {:.1} cm  L_rz {:.3}  L_s {:.1} cm",
+            s[0],
+            100.0 * s[1],
+            s[2],
+            100.0 * s[3]
+        );
+        progress.set_message(message.clone());
+        progress.set_position(r.step as u64);
+        if log_every.is_some_and(|k| r.step % k == 0) {
+            eprintln!(
+                "step {}/{}  {message}  {:.0} s",
+                r.step,
+                r.steps,
+                started.elapsed().as_secs_f64()
+            );
+        }
+        std::ops::ControlFlow::Continue(())
+    })?;
+    progress.finish_and_clear();
+    Ok((written, samples.len(), started.elapsed().as_secs_f64()))
+}
+
+/// The pose evaluation of the stage-2 weights in `weights` on the dataset at `data`.
+pub fn eval_pose(
+    data: &Path,
+    weights: &Path,
+    stage1: &Path,
+    seed: u64,
+) -> Result<(PoseEvaluation, DatasetInfo), TaskError> {
+    let device = clearbench_perception::stage1::compute_device();
+    let stage2 = load_stage2(weights, &device)?;
+    let (info, samples) = read_pose_samples(data, stage1, &device)?;
+    if info.split != "test" {
+        eprintln!(
+            "warning: {} is the {} split; the paper's tables are measured on the test split",
+            data.display(),
+            info.split
+        );
+    }
+    Ok((evaluate_pose(&stage2, &samples, seed, &device)?, info))
+}
+
+fn scores_json(s: &PoseScores) -> Value {
+    json!({
+        "3d25": s.iou25, "3d50": s.iou50, "3d75": s.iou75,
+        "5deg5cm": s.deg5cm5, "10deg5cm": s.deg10cm5, "10deg10cm": s.deg10cm10,
+        "count": s.count,
+    })
+}
+
+/// The `--json` form: `{"method", "masks", "objects", "per_category", "mean"}`, percent.
+pub fn pose_json(e: &PoseEvaluation, method: &str, masks: &str) -> Value {
+    let per: serde_json::Map<String, Value> = e
+        .per_category
+        .iter()
+        .map(|(k, v)| (k.clone(), scores_json(v)))
+        .collect();
+    json!({
+        "method": method,
+        "masks": masks,
+        "objects": e.mean.count,
+        "per_category": per,
+        "mean": scores_json(&e.mean),
+        "failures": e.failures,
+        "median_translation_cm": 100.0 * e.median_translation_m,
+        "median_rotation_deg": e.median_rotation_deg,
+    })
+}
+
+/// The paper's Tables 1–3 layout: one row per category and the mean, percent.
+pub fn pose_table(e: &PoseEvaluation, method: &str, masks: &str, images: usize) -> String {
+    let mut s = format!(
+        "{method} on {images} test images, {masks} masks: {} objects ({} without an estimate)\n\n",
+        e.mean.count, e.failures
+    );
+    s += "| category | 3D25 | 3D50 | 3D75 | 5°5 cm | 10°5 cm | 10°10 cm | objects |\n";
+    s += "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    let row = |name: &str, x: &PoseScores| {
+        format!(
+            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
+            x.iou25, x.iou50, x.iou75, x.deg5cm5, x.deg10cm5, x.deg10cm10, x.count
+        )
+    };
+    for name in CATEGORY_NAMES {
+        if let Some(x) = e.per_category.get(name) {
+            s += &row(name, x);
+        }
+    }
+    s += &row("mean", &e.mean);
+    s += &format!(
+        "\nmedian errors: translation {:.2} cm, rotation {:.2}°\n",
+        100.0 * e.median_translation_m,
+        e.median_rotation_deg
+    );
+    s
+}

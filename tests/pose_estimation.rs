@@ -1,0 +1,166 @@
+//! TransNet's stage 2 trains and runs: on a tiny rendered dataset its loss falls, its weights
+//! round-trip through the files bit for bit, and images without a usable object (none at all,
+//! an empty mask, a mask of 3 pixels) give a reason per object instead of an estimate or a
+//! panic.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use burn::tensor::Device;
+use clearbench_perception::WeightsPath;
+use clearbench_perception::dataset::{DatasetInfo, RgbdImage};
+use clearbench_perception::point_cloud::GeneralizedPointCloud;
+use clearbench_perception::pose_training::{
+    POSE_WEIGHTS, PoseSample, PoseTrainOptions, load_pose_samples, load_stage2, scale_priors,
+    train_pose,
+};
+use clearbench_perception::stage1::load_consistency;
+use clearbench_perception::stage2::{PoseNetConfig, Stage2};
+use clearbench_perception::transnet::TransNet;
+use clearbench_sim::objects::Split;
+use clearbench_sim::render::{CameraSpec, DepthProfile};
+use clearbench_tasks::{DatasetOptions, generate_dataset};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+type TestResult = Result<(), Box<dyn std::error::Error>>;
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("clearbench-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    dir
+}
+
+fn stage1_weights() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/weights/stage1")
+}
+
+fn dataset(dir: &Path, images: usize) -> TestResult {
+    generate_dataset(&DatasetOptions {
+        out: dir.to_owned(),
+        images,
+        split: Split::Train,
+        seed: 8,
+        jobs: 2,
+        profile: DepthProfile::L515,
+        camera: CameraSpec::default(),
+    })?;
+    Ok(())
+}
+
+fn samples(
+    dir: &Path,
+    device: &Device,
+    at_least: usize,
+) -> Result<Vec<PoseSample>, Box<dyn std::error::Error>> {
+    let stage1 = load_consistency(&stage1_weights(), device)?;
+    let (_, samples, _) = load_pose_samples(dir, &stage1, device, &|| {})?;
+    assert!(samples.len() >= at_least, "{} samples", samples.len());
+    Ok(samples)
+}
+
+#[test]
+fn a_tiny_training_run_lowers_the_loss() -> TestResult {
+    let (data, out) = (temp("pose-train-data"), temp("pose-train-out"));
+    dataset(&data, 6)?;
+    let device = Device::default();
+    let samples = samples(&data, &device, 6)?;
+    let options = PoseTrainOptions {
+        steps: 60,
+        batch_size: 8,
+        points: 64,
+        learning_rate: 3e-3,
+        checkpoint_every: 1000,
+        seed: 2,
+        ..PoseTrainOptions::default()
+    };
+    let mut losses = Vec::new();
+    let written = train_pose(&samples, &options, &out, false, &mut |r| {
+        losses.push(r.loss);
+        ControlFlow::Continue(())
+    })?;
+    assert!(written.is_some_and(|w| w.exists()));
+    assert_eq!(losses.len(), 60);
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+    let (first, last) = (mean(&losses[..15]), mean(&losses[45..]));
+    assert!(last < 0.7 * first, "loss {first} → {last}");
+    std::fs::remove_dir_all(&data).ok();
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+#[test]
+fn weights_round_trip_and_bad_images_give_reasons() -> TestResult {
+    let (data, out) = (temp("pose-io-data"), temp("pose-io-out"));
+    dataset(&data, 2)?;
+    let device = Device::default();
+    let samples = samples(&data, &device, 2)?;
+    device.seed(4);
+    let config = PoseNetConfig {
+        points: 32,
+        ..PoseNetConfig::standard(scale_priors(&samples))
+    };
+    let fresh = Stage2 {
+        model: config.init(&device),
+        config: config.clone(),
+    };
+    WeightsPath::new(&out, POSE_WEIGHTS).save(&config, fresh.model.clone())?;
+    let loaded = load_stage2(&out, &device)?;
+    assert_eq!(loaded.config, config);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let cloud =
+        GeneralizedPointCloud::sample(&samples[0].input, &samples[0].estimate, 32, &mut rng)?;
+    let a = fresh.estimate(&[&cloud], &[samples[0].category], &device)?;
+    let b = loaded.estimate(&[&cloud], &[samples[0].category], &device)?;
+    let (a, b) = (
+        a[0].as_ref().map_err(|e| e.to_string())?,
+        b[0].as_ref().map_err(|e| e.to_string())?,
+    );
+    assert_eq!(a, b);
+
+    // Bad images: no object, an empty mask, a mask of 3 pixels.
+    let net = TransNet {
+        stage1: load_consistency(&stage1_weights(), &device)?,
+        stage2: loaded,
+    };
+    let image = RgbdImage::read(&DatasetInfo::image_dir(&data, 0))?;
+    let mut none = image.clone();
+    none.meta.objects.clear();
+    none.instance.iter_mut().for_each(|i| *i = 0);
+    assert!(net.estimate_image(&none, &device, 0)?.is_empty());
+    let good = net.estimate_image(&image, &device, 0)?;
+    assert_eq!(good.len(), image.meta.objects.len());
+    let target = image.meta.objects[0].id;
+    let mut empty = image.clone();
+    empty
+        .instance
+        .iter_mut()
+        .filter(|i| **i == target)
+        .for_each(|i| *i = 0);
+    let mut three = image.clone();
+    let mut kept = 0;
+    for i in three.instance.iter_mut().filter(|i| **i == target) {
+        if kept < 3 {
+            kept += 1;
+        } else {
+            *i = 0;
+        }
+    }
+    for (name, bad) in [("empty mask", &empty), ("3-pixel mask", &three)] {
+        let results = net.estimate_image(bad, &device, 0)?;
+        let first = results
+            .iter()
+            .find(|r| r.id == target)
+            .ok_or("object missing")?;
+        let reason = first
+            .estimate
+            .as_ref()
+            .err()
+            .map(|e| e.to_string())
+            .ok_or(name)?;
+        assert!(reason.contains("mask"), "{name}: {reason}");
+    }
+    std::fs::remove_dir_all(&data).ok();
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
