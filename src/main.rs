@@ -903,11 +903,7 @@ fn bench_options(
             scale_rel: noise_scale,
         },
         PoseSourceArg::Transnet => PoseSource::Transnet,
-        PoseSourceArg::Baseline => {
-            return Err(clearbench_tasks::TaskError::Usage(
-                "--pose-source baseline: the baseline is not built yet (use transnet, oracle or noisy-oracle)".into(),
-            ));
-        }
+        PoseSourceArg::Baseline => PoseSource::Baseline,
     };
     let categories = objects
         .split(',')

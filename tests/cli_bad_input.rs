@@ -169,10 +169,7 @@ fn bad_render_input_is_rejected_without_leaving_files() {
 fn bad_bench_flags_are_rejected() {
     assert_one_line_error(&["bench", "pick-place", "--episodes", "0"], "--episodes");
     assert_one_line_error(&["bench", "pick-place", "--objects", "mug"], "mug");
-    assert_one_line_error(
-        &["bench", "pick-place", "--pose-source", "transnet"],
-        "transnet",
-    );
+    assert_one_line_error(&["bench", "pick-place", "--jobs", "0"], "--jobs 0");
 }
 
 #[test]
@@ -253,5 +250,28 @@ fn bad_stage1_input_names_the_file_or_flag() {
         "clearbench-no-such-weights",
     );
     assert_one_line_error(&["train", "depth", "--steps", "0", "--data", &d], "--steps");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_stage2_input_names_the_file_or_flag() {
+    let missing = std::env::temp_dir().join("clearbench-no-such-pose-weights");
+    let missing = missing.display().to_string();
+    assert_one_line_error(&["eval-pose", "--weights", &missing], "pose.json");
+    assert_one_line_error(&["eval-pose", "--method", "trial-9"], "--method trial-9");
+    assert_one_line_error(&["eval-pose", "--masks", "predicted"], "--masks predicted");
+    assert_one_line_error(&["train", "pose", "--method", "nope"], "--method nope");
+    assert_one_line_error(
+        &["train", "pose", "--data", &missing],
+        "clearbench-no-such-pose-weights",
+    );
+    // Weights that are not burnpack, beside a valid config.
+    let dir = std::env::temp_dir().join(format!("clearbench-bad-pose-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).ok();
+    let shipped = repo().join("assets/weights/stage2/pose.json");
+    std::fs::copy(&shipped, dir.join("pose.json")).ok();
+    std::fs::write(dir.join("pose.bpk"), b"truncated").ok();
+    let d = dir.display().to_string();
+    assert_one_line_error(&["eval-pose", "--weights", &d], "pose.bpk");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -12,8 +12,9 @@
 //!   (equation 8).
 //!
 //! Residuals are learned in units of [`RESIDUAL_SCALE_M`]. The network sees each cloud
-//! centred: ray directions minus their mean (×[`RAY_GAIN`]) and depth minus its mean (in
-//! [`crate::stage1::DEPTH_SCALE_M`]), so that one network serves every distance.
+//! centred: ray directions minus their mean, times the cloud's mean depth (so that lateral
+//! offsets are metric and the object's size can be read from them), and depth minus its
+//! mean, both in [`RESIDUAL_SCALE_M`]; one network serves every distance.
 
 use burn::config::Config;
 use burn::module::Module;
@@ -28,14 +29,11 @@ use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use crate::PerceptionError;
 use crate::point_cloud::{GeneralizedPointCloud, POINT_CHANNELS};
 use crate::pose_geometry::orthogonalise;
-use crate::stage1::DEPTH_SCALE_M;
 
 /// Categories the decoders know, in [`crate::CATEGORY_NAMES`] order.
 pub const CATEGORIES: usize = 3;
 /// Unit of the translation and scale residuals, m.
 pub const RESIDUAL_SCALE_M: f32 = 0.1;
-/// Gain on the centred ray directions of the network's input.
-pub const RAY_GAIN: f32 = 10.0;
 /// Whether each category is symmetric about its z axis (all three are): only the z axis is
 /// defined, and the x-axis terms drop out of the losses and metrics.
 pub const SYMMETRIC: [bool; CATEGORIES] = [true, true, true];
@@ -351,11 +349,12 @@ pub fn network_points(cloud: &GeneralizedPointCloud, input: CloudInput) -> Vec<f
         }
     }
     let mut out = cloud.features.clone();
+    let lateral = mean[6] / RESIDUAL_SCALE_M;
     for point in out.chunks_exact_mut(POINT_CHANNELS) {
         for c in 3..6 {
-            point[c] = (point[c] - mean[c]) * RAY_GAIN;
+            point[c] = (point[c] - mean[c]) * lateral;
         }
-        point[6] = (point[6] - mean[6]) / DEPTH_SCALE_M;
+        point[6] = (point[6] - mean[6]) / RESIDUAL_SCALE_M;
     }
     out
 }
@@ -676,10 +675,7 @@ mod tests {
         assert_eq!(input.points.dims(), [2, 12, 3]);
         let out = net.forward(input);
         assert_eq!(out.axis_z.dims(), [2, 3]);
-        let stage2 = Stage2 {
-            config,
-            model: net,
-        };
+        let stage2 = Stage2 { config, model: net };
         let estimates = stage2.estimate(&[&cloud], &[1], &device);
         assert!(estimates.is_ok_and(|e| e.len() == 1 && e[0].is_ok()));
     }

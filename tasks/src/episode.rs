@@ -48,6 +48,8 @@ pub enum PoseSource {
     /// by their ground-truth masks. The object is not looked at again in the hand: its grasp
     /// is trusted.
     Transnet,
+    /// As `Transnet`, with the baseline's stage 2 (3D-GCN on the plain point cloud).
+    Baseline,
 }
 
 /// How far the estimate was from the truth.
@@ -74,7 +76,12 @@ impl PoseSource {
         Ok(match *self {
             PoseSource::Oracle => (*truth, size),
             PoseSource::Transnet => {
-                crate::transnet_source::transnet_estimate(world, instance, seed)?
+                use crate::transnet_source::{Method, transnet_estimate};
+                transnet_estimate(world, Method::Transnet, instance, seed)?
+            }
+            PoseSource::Baseline => {
+                use crate::transnet_source::{Method, transnet_estimate};
+                transnet_estimate(world, Method::Baseline, instance, seed)?
             }
             PoseSource::NoisyOracle {
                 translation_m,
@@ -108,7 +115,12 @@ impl PoseSource {
 
     /// Whether the object is looked at again once in the hand.
     fn looks_in_hand(&self) -> bool {
-        !matches!(self, PoseSource::Transnet)
+        !self.is_camera()
+    }
+
+    /// Whether the estimates come from the head camera.
+    fn is_camera(&self) -> bool {
+        matches!(self, PoseSource::Transnet | PoseSource::Baseline)
     }
 }
 
@@ -601,7 +613,7 @@ fn pick_and_place_in(
         match scene.estimate(name, pose_source, seed ^ (k as u64 + 1)) {
             Ok((estimate, _)) => obstacles.push(estimate),
             // A camera misses what it cannot see: the plan then does not avoid it.
-            Err(e) if *pose_source == PoseSource::Transnet => {
+            Err(e) if pose_source.is_camera() => {
                 scene.event(EventLevel::Warning, &format!("{e}; not avoided"));
             }
             Err(e) => return Err(e),

@@ -1,0 +1,38 @@
+//! With `--pose-source transnet` the robot perceives the cup with the shipped TransNet weights
+//! from its head camera: the estimate lies within 2 cm and 5° of the truth, the cup is
+//! picked, and the episode gives byte-identical outcomes when repeated.
+
+use clearbench_robot::{PackagePath, UrdfDocument};
+use clearbench_tasks::record::EpisodeLog;
+use clearbench_tasks::{EpisodeRun, PoseSource, default_fetch_urdf, pick_and_place};
+
+#[test]
+fn transnet_perceives_and_picks_a_cup() -> Result<(), Box<dyn std::error::Error>> {
+    let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
+    let distractors = ["bowl_11", "bowl_09"].map(String::from);
+    let run = || {
+        pick_and_place(
+            &doc,
+            "water_cup_09",
+            &distractors,
+            6038094601263162090,
+            [0.75, -0.15],
+            &EpisodeRun {
+                pose_source: &PoseSource::Transnet,
+                budget_secs: 60.0,
+                log: &EpisodeLog::none(),
+            },
+        )
+    };
+    let outcome = run()?;
+    println!("{outcome:?}");
+    assert!(outcome.pose_error.translation_m < 0.02, "{outcome:?}");
+    assert!(outcome.pose_error.rotation_deg < 5.0, "{outcome:?}");
+    assert!(outcome.pick_success, "{outcome:?}");
+    let again = run()?;
+    assert_eq!(
+        serde_json::to_string(&outcome)?,
+        serde_json::to_string(&again)?
+    );
+    Ok(())
+}
