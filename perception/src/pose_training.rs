@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
@@ -686,11 +686,6 @@ pub fn evaluate_pose(
         median_translation_m: median(errors.iter().flatten().map(|e| e.translation_m).collect()),
         median_rotation_deg: median(errors.iter().flatten().map(|e| e.rotation_deg).collect()),
     })
-}
-
-/// The folder a run's weights go to by default.
-pub fn default_pose_out() -> PathBuf {
-    PathBuf::from("out/weights")
 }
 
 #[cfg(test)]
