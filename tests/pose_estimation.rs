@@ -98,7 +98,7 @@ fn weights_round_trip_and_bad_images_give_reasons() -> TestResult {
     device.seed(4);
     let config = PoseNetConfig {
         points: 32,
-        ..PoseNetConfig::standard(scale_priors(&samples))
+        ..PoseNetConfig::new(scale_priors(&samples))
     };
     let fresh = Stage2 {
         model: config.init(&device),

@@ -104,6 +104,19 @@ impl ObjectAnnotation {
             .position(|&c| c == self.category)
             .map_or(0, |k| k as u8 + 1)
     }
+
+    /// The category's index in [`CATEGORY_NAMES`] (0-based); an unknown name is an error.
+    pub fn category_index(&self) -> Result<usize, PerceptionError> {
+        CATEGORY_NAMES
+            .iter()
+            .position(|&c| c == self.category)
+            .ok_or_else(|| {
+                PerceptionError::Invalid(format!(
+                    "object {}: unknown category {:?}",
+                    self.id, self.category
+                ))
+            })
+    }
 }
 
 /// The `meta.json` of one image.

@@ -17,20 +17,18 @@ use burn::tensor::{Device, Tensor, TensorData};
 use nalgebra::{Isometry3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::PerceptionError;
-use crate::dataset::{CATEGORY_NAMES, DatasetInfo, RgbdImage};
-use crate::patch::Patch;
+use crate::dataset::{CATEGORY_NAMES, DatasetInfo};
 use crate::point_cloud::GeneralizedPointCloud;
 use crate::pose_geometry::{OrientedBox, iou_3d, iou_3d_symmetric, rotation_error_deg};
-use crate::stage1::{PatchEstimate, Stage1, Stage1Input, WeightsPath, load_module, save_module};
+use crate::stage1::{PatchEstimate, Stage1, Stage1Input, WeightsPath, to_vec};
 use crate::stage2::{
-    CATEGORIES, CloudInput, Embedding, PoseEstimate, PoseInput, PoseNet, PoseNetConfig, PoseOutput,
+    CATEGORIES, CloudInput, Embedding, PoseEstimate, PoseInput, PoseNetConfig, PoseOutput,
     RESIDUAL_SCALE_M, SYMMETRIC, Stage2, stack_clouds,
 };
-use crate::training::MIN_VISIBLE_PIXELS;
+use crate::training::{Checkpoint, per_object, write_options};
 
 /// One object view for stage 2: its stage-1 input and estimate, and its truth.
 #[derive(Clone, Debug)]
@@ -49,7 +47,7 @@ pub struct PoseSample {
     pub size_m: [f64; 3],
 }
 
-/// Reads every object of the dataset at `dir` with at least [`MIN_VISIBLE_PIXELS`], runs
+/// Reads every object of the dataset at `dir` with at least [`crate::training::MIN_VISIBLE_PIXELS`], runs
 /// `stage1` on their patches and returns them with the dataset's description and the number
 /// of views left out. `on_image` is called once per image read.
 pub fn load_pose_samples(
@@ -58,60 +56,30 @@ pub fn load_pose_samples(
     device: &Device,
     on_image: &(dyn Fn() + Sync),
 ) -> Result<(DatasetInfo, Vec<PoseSample>, usize), PerceptionError> {
-    let info = DatasetInfo::read(dir)?;
-    let size = stage1.config.patch_size;
-    type View = (Stage1Input, usize, String, Isometry3<f64>, [f64; 3]);
-    let per_image: Vec<Result<(Vec<View>, usize), PerceptionError>> = (0..info.images)
-        .into_par_iter()
-        .map(|index| {
-            let image = RgbdImage::read(&DatasetInfo::image_dir(dir, index))?;
-            on_image();
-            let mut views = Vec::new();
-            let mut skipped = 0;
-            for object in &image.meta.objects {
-                let category = object.category_id() as usize;
-                if object.visible_pixels < MIN_VISIBLE_PIXELS || category == 0 {
-                    skipped += 1;
-                    continue;
-                }
-                match Patch::of_object(&image, object.id, size)
-                    .and_then(|p| Stage1Input::from_patch(&p))
-                {
-                    Ok(input) => views.push((
-                        input,
-                        category - 1,
-                        object.instance.clone(),
-                        object.camera_from_object.isometry(),
-                        object.scale,
-                    )),
-                    Err(_) => skipped += 1,
-                }
-            }
-            Ok((views, skipped))
-        })
-        .collect();
-    let mut views = Vec::new();
-    let mut skipped = 0;
-    for r in per_image {
-        let (v, k) = r?;
-        views.extend(v);
-        skipped += k;
-    }
-    let mut samples = Vec::with_capacity(views.len());
-    for chunk in views.chunks(64) {
-        let inputs: Vec<&Stage1Input> = chunk.iter().map(|v| &v.0).collect();
+    let (info, mut views, skipped) =
+        per_object(dir, stage1.config.patch_size, on_image, |o, p| {
+            let category = o.category_index()?;
+            Ok(PoseSample {
+                input: Stage1Input::from_patch(p)?,
+                estimate: PatchEstimate {
+                    depth_m: Vec::new(),
+                    normals: Vec::new(),
+                },
+                category,
+                instance: o.instance.clone(),
+                camera_from_object: o.camera_from_object.isometry(),
+                size_m: o.scale,
+            })
+        })?;
+    // Stage 1 in batches of 64 fills in each estimate.
+    for chunk in views.chunks_mut(64) {
+        let inputs: Vec<&Stage1Input> = chunk.iter().map(|v| &v.input).collect();
         let estimates = stage1.estimate(&inputs, device)?;
-        for (view, estimate) in chunk.iter().zip(estimates) {
-            samples.push(PoseSample {
-                input: view.0.clone(),
-                estimate,
-                category: view.1,
-                instance: view.2.clone(),
-                camera_from_object: view.3,
-                size_m: view.4,
-            });
+        for (view, estimate) in chunk.iter_mut().zip(estimates) {
+            view.estimate = estimate;
         }
     }
+    let samples = views;
     Ok((info, samples, skipped))
 }
 
@@ -356,12 +324,6 @@ impl PoseTrainOptions {
 /// The name of stage 2's weights in a folder: `pose.{json,bpk}`.
 pub const POSE_WEIGHTS: &str = "pose";
 
-#[derive(Serialize, Deserialize)]
-struct PoseCheckpoint {
-    step: usize,
-    options: PoseTrainOptions,
-}
-
 /// One step's figures, for progress displays.
 #[derive(Clone, Copy, Debug)]
 pub struct PoseStepReport {
@@ -376,22 +338,12 @@ pub struct PoseStepReport {
 }
 
 fn scalar(t: Tensor<1>) -> f32 {
-    t.into_data()
-        .try_to_vec::<f32>()
-        .map_or(f32::NAN, |v| v.first().copied().unwrap_or(f32::NAN))
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> PerceptionError + '_ {
-    move |source| PerceptionError::Io {
-        path: path.to_owned(),
-        source,
-    }
+    to_vec(t).map_or(f32::NAN, |v| v.first().copied().unwrap_or(f32::NAN))
 }
 
 /// Trains stage 2 on `samples` and writes `pose.{json,bpk}` and `pose.train.json` into
-/// `out`. Every `checkpoint_every` steps the weights and the step go to
-/// `out/pose.checkpoint/`; with `resume`, a run continues from there (the optimizer's moments
-/// start afresh). `progress` sees every step; breaking from it stops after a checkpoint.
+/// `out`. Every `checkpoint_every` steps the weights, the optimizer's state and the step go
+/// to `out/pose.checkpoint/`; with `resume`, a run continues from there. `progress` sees every step; breaking from it stops after a checkpoint.
 /// Returns the weights written, or `None` when stopped.
 pub fn train_pose(
     samples: &[PoseSample],
@@ -415,37 +367,16 @@ pub fn train_pose(
         points: options.points,
         embedding: options.embedding,
         input: options.input,
-        ..PoseNetConfig::standard(priors)
+        ..PoseNetConfig::new(priors)
     };
-    let mut model: PoseNet = config.init(&device);
-    let checkpoint = out.join(format!("{POSE_WEIGHTS}.checkpoint"));
-    let state_path = checkpoint.join("state.json");
-    let mut start = 0;
-    if state_path.is_file() {
-        if !resume {
-            return Err(PerceptionError::Invalid(format!(
-                "{} holds a checkpoint: pass --resume, or choose another --out",
-                checkpoint.display()
-            )));
-        }
-        let text = std::fs::read_to_string(&state_path).map_err(io(&state_path))?;
-        let state: PoseCheckpoint =
-            serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
-                path: state_path.clone(),
-                reason: e.to_string(),
-            })?;
-        if state.options != *options {
-            return Err(PerceptionError::Invalid(format!(
-                "{}: the checkpoint was written with other options; resume with the same ones",
-                state_path.display()
-            )));
-        }
-        model = load_module(&checkpoint.join("model.bpk"), model)?;
-        start = state.step;
-    }
-    let mut optim = AdamWConfig::new()
+    let checkpoint = Checkpoint {
+        dir: out.join(format!("{POSE_WEIGHTS}.checkpoint")),
+    };
+    let optim = AdamWConfig::new()
         .with_weight_decay(options.weight_decay)
         .init();
+    let (mut model, mut optim, start) =
+        checkpoint.resume(resume, options, config.init(&device), optim)?;
     for step in start..options.steps {
         let mut rng = ChaCha8Rng::seed_from_u64(
             options.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
@@ -478,16 +409,7 @@ pub fn train_pose(
         });
         let stop = flow.is_break() && done < options.steps;
         if stop || (done % options.checkpoint_every.max(1) == 0 && done < options.steps) {
-            std::fs::create_dir_all(&checkpoint).map_err(io(&checkpoint))?;
-            save_module(&checkpoint.join("model.bpk"), model.clone())?;
-            let text = serde_json::to_string_pretty(&PoseCheckpoint {
-                step: done,
-                options: options.clone(),
-            })
-            .map_err(|e| PerceptionError::Invalid(e.to_string()))?;
-            let tmp = state_path.with_extension("partial");
-            std::fs::write(&tmp, text).map_err(io(&tmp))?;
-            std::fs::rename(&tmp, &state_path).map_err(io(&state_path))?;
+            checkpoint.write(done, options, model.clone(), &optim)?;
         }
         if stop {
             return Ok(None);
@@ -495,13 +417,8 @@ pub fn train_pose(
     }
     let weights = WeightsPath::new(out, POSE_WEIGHTS);
     weights.save(&config, model)?;
-    let record = out.join(format!("{POSE_WEIGHTS}.train.json"));
-    let text = serde_json::to_string_pretty(options)
-        .map_err(|e| PerceptionError::Invalid(e.to_string()))?;
-    std::fs::write(&record, text).map_err(io(&record))?;
-    if checkpoint.is_dir() {
-        std::fs::remove_dir_all(&checkpoint).map_err(io(&checkpoint))?;
-    }
+    write_options(&out.join(format!("{POSE_WEIGHTS}.train.json")), options)?;
+    checkpoint.remove()?;
     Ok(Some(weights))
 }
 

@@ -404,7 +404,7 @@ pub struct PatchEstimate {
 }
 
 /// Reads a tensor back into a `Vec<f32>`.
-pub fn to_vec(t: Tensor<4>) -> Result<Vec<f32>, PerceptionError> {
+pub fn to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, PerceptionError> {
     t.into_data()
         .try_to_vec::<f32>()
         .map_err(|e| PerceptionError::Invalid(format!("tensor readback: {e:?}")))

@@ -29,6 +29,7 @@ use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use crate::PerceptionError;
 use crate::point_cloud::{GeneralizedPointCloud, POINT_CHANNELS};
 use crate::pose_geometry::orthogonalise;
+use crate::stage1::to_vec;
 
 /// Categories the decoders know, in [`crate::CATEGORY_NAMES`] order.
 pub const CATEGORIES: usize = 3;
@@ -225,11 +226,6 @@ pub struct PoseOutput {
 }
 
 impl PoseNetConfig {
-    /// The default architecture with the given scale priors.
-    pub fn standard(scale_prior_m: Vec<[f32; 3]>) -> Self {
-        Self::new(scale_prior_m)
-    }
-
     /// Width of `P_concat`.
     fn concat_width(&self) -> usize {
         self.stages * self.width + self.global + CATEGORIES
@@ -540,11 +536,7 @@ impl Stage2 {
         let out = self
             .model
             .forward(stack_clouds(&self.config, clouds, categories, device));
-        let read = |t: Tensor<2>| {
-            t.into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| PerceptionError::Invalid(format!("tensor readback: {e:?}")))
-        };
+        let read = to_vec::<2>;
         let (t, ax, az) = (read(out.translation)?, read(out.axis_x)?, read(out.axis_z)?);
         let (cx, cz, s) = (
             read(out.confidence_x)?,
@@ -574,7 +566,7 @@ mod tests {
     use super::*;
 
     fn config() -> PoseNetConfig {
-        PoseNetConfig::standard(vec![[0.1, 0.1, 0.1], [0.08, 0.08, 0.1], [0.07, 0.07, 0.15]])
+        PoseNetConfig::new(vec![[0.1, 0.1, 0.1], [0.08, 0.08, 0.1], [0.07, 0.07, 0.15]])
     }
 
     /// Residuals are added to the priors in units of `RESIDUAL_SCALE_M`, and a symmetric

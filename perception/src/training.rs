@@ -15,10 +15,11 @@ use burn::tensor::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::PerceptionError;
-use crate::dataset::{DatasetInfo, RgbdImage};
+use crate::dataset::{DatasetInfo, ObjectAnnotation, RgbdImage};
 use crate::losses::{consistency_loss, depth_loss, normal_loss};
 use crate::nets::{DepthNet, DepthNetConfig, NormalNet, NormalNetConfig};
 use crate::patch::Patch;
@@ -77,6 +78,47 @@ pub struct LoadedSamples {
     pub skipped: usize,
 }
 
+/// Reads every image of the dataset at `dir` in parallel and applies `prepare` to the
+/// `size × size` patch of each object with at least [`MIN_VISIBLE_PIXELS`]. Returns the
+/// dataset's description, what `prepare` made, and how many object views were left out (too
+/// small, or their patch or `prepare` failed). `on_image` is called once per image read.
+pub(crate) fn per_object<T: Send>(
+    dir: &Path,
+    size: usize,
+    on_image: &(dyn Fn() + Sync),
+    prepare: impl Fn(&ObjectAnnotation, &Patch) -> Result<T, PerceptionError> + Sync,
+) -> Result<(DatasetInfo, Vec<T>, usize), PerceptionError> {
+    let info = DatasetInfo::read(dir)?;
+    let per_image: Vec<Result<(Vec<T>, usize), PerceptionError>> = (0..info.images)
+        .into_par_iter()
+        .map(|index| {
+            let image = RgbdImage::read(&DatasetInfo::image_dir(dir, index))?;
+            on_image();
+            let mut made = Vec::new();
+            let mut skipped = 0;
+            for object in &image.meta.objects {
+                if object.visible_pixels < MIN_VISIBLE_PIXELS {
+                    skipped += 1;
+                    continue;
+                }
+                match Patch::of_object(&image, object.id, size).and_then(|p| prepare(object, &p)) {
+                    Ok(item) => made.push(item),
+                    Err(_) => skipped += 1,
+                }
+            }
+            Ok((made, skipped))
+        })
+        .collect();
+    let mut made = Vec::new();
+    let mut skipped = 0;
+    for r in per_image {
+        let (m, k) = r?;
+        made.extend(m);
+        skipped += k;
+    }
+    Ok((info, made, skipped))
+}
+
 /// Reads every image of the dataset at `dir` and prepares the patch of each object with at
 /// least [`MIN_VISIBLE_PIXELS`], in parallel. `on_image` is called once per image read.
 pub fn load_samples(
@@ -84,35 +126,7 @@ pub fn load_samples(
     size: usize,
     on_image: &(dyn Fn() + Sync),
 ) -> Result<LoadedSamples, PerceptionError> {
-    let info = DatasetInfo::read(dir)?;
-    let per_image: Vec<Result<(Vec<Sample>, usize), PerceptionError>> = (0..info.images)
-        .into_par_iter()
-        .map(|index| {
-            let image = RgbdImage::read(&DatasetInfo::image_dir(dir, index))?;
-            on_image();
-            let mut samples = Vec::new();
-            let mut skipped = 0;
-            for object in &image.meta.objects {
-                if object.visible_pixels < MIN_VISIBLE_PIXELS {
-                    skipped += 1;
-                    continue;
-                }
-                match Patch::of_object(&image, object.id, size).and_then(|p| Sample::from_patch(&p))
-                {
-                    Ok(sample) => samples.push(sample),
-                    Err(_) => skipped += 1,
-                }
-            }
-            Ok((samples, skipped))
-        })
-        .collect();
-    let mut samples = Vec::new();
-    let mut skipped = 0;
-    for r in per_image {
-        let (s, k) = r?;
-        samples.extend(s);
-        skipped += k;
-    }
+    let (info, samples, skipped) = per_object(dir, size, on_image, |_, p| Sample::from_patch(p))?;
     Ok(LoadedSamples {
         info,
         samples,
@@ -251,16 +265,17 @@ pub struct StepReport {
     pub loss: f32,
 }
 
-/// The checkpoint of a run in `dir`.
+/// The checkpoint of a run in `dir`: weights, optimizer state, and the step reached with the
+/// options it was reached with (stage 1's and stage 2's runs alike).
 #[derive(Clone, Debug)]
-struct Checkpoint {
-    dir: PathBuf,
+pub(crate) struct Checkpoint {
+    pub(crate) dir: PathBuf,
 }
 
 #[derive(Serialize, Deserialize)]
-struct CheckpointState {
+struct CheckpointState<O> {
     step: usize,
-    options: TrainOptions,
+    options: O,
 }
 
 impl Checkpoint {
@@ -268,7 +283,7 @@ impl Checkpoint {
         self.dir.join("state.json")
     }
 
-    fn read(&self) -> Result<Option<CheckpointState>, PerceptionError> {
+    fn read<O: DeserializeOwned>(&self) -> Result<Option<CheckpointState<O>>, PerceptionError> {
         let path = self.state();
         if !path.is_file() {
             return Ok(None);
@@ -285,10 +300,45 @@ impl Checkpoint {
             })
     }
 
-    fn write<M: Module>(
+    /// Continues from this checkpoint when there is one and `resume` is set: the model and
+    /// optimizer as saved, and the step to go on from. A checkpoint without `resume`, or one
+    /// written with other options, is an error.
+    pub(crate) fn resume<O: DeserializeOwned + PartialEq, M: Module>(
+        &self,
+        resume: bool,
+        options: &O,
+        model: M,
+        optim: ModuleOptimizer,
+    ) -> Result<(M, ModuleOptimizer, usize), PerceptionError> {
+        match (self.read::<O>()?, resume) {
+            (Some(state), true) => {
+                if state.options != *options {
+                    return Err(PerceptionError::Invalid(format!(
+                        "{}: the checkpoint was written with other options; resume with the same ones",
+                        self.state().display()
+                    )));
+                }
+                let model = load_module(&self.dir.join("model.bpk"), model)?;
+                let opt = self.dir.join("optimizer.bpk");
+                let optim = optim.load(&opt).map_err(|e| PerceptionError::Format {
+                    path: opt,
+                    reason: e.to_string(),
+                })?;
+                Ok((model, optim, state.step))
+            }
+            (Some(state), false) => Err(PerceptionError::Invalid(format!(
+                "{} holds a checkpoint at step {}: pass --resume, or choose another --out",
+                self.dir.display(),
+                state.step
+            ))),
+            (None, _) => Ok((model, optim, 0)),
+        }
+    }
+
+    pub(crate) fn write<O: Serialize, M: Module>(
         &self,
         step: usize,
-        options: &TrainOptions,
+        options: &O,
         model: M,
         optim: &ModuleOptimizer,
     ) -> Result<(), PerceptionError> {
@@ -305,15 +355,23 @@ impl Checkpoint {
             reason: e.to_string(),
         })?;
         rename(&tmp, &opt)?;
-        let state = serde_json::to_string_pretty(&CheckpointState {
-            step,
-            options: options.clone(),
-        })
-        .map_err(|e| PerceptionError::Invalid(e.to_string()))?;
+        let state = serde_json::to_string_pretty(&CheckpointState { step, options })
+            .map_err(|e| PerceptionError::Invalid(e.to_string()))?;
         let path = self.state();
         let tmp = path.with_extension("partial");
         std::fs::write(&tmp, state).map_err(io(&path))?;
         rename(&tmp, &path)
+    }
+
+    /// Deletes the checkpoint once its run has finished.
+    pub(crate) fn remove(&self) -> Result<(), PerceptionError> {
+        if self.dir.is_dir() {
+            std::fs::remove_dir_all(&self.dir).map_err(|source| PerceptionError::Io {
+                path: self.dir.clone(),
+                source,
+            })?;
+        }
+        Ok(())
     }
 }
 
@@ -390,35 +448,11 @@ fn run<C: burn::config::Config, M: Module>(
             .out
             .join(format!("{}.checkpoint", options.target.name())),
     };
-    let mut optim = AdamWConfig::new()
+    let optim = AdamWConfig::new()
         .with_weight_decay(options.weight_decay)
         .init();
-    let mut start = 0;
-    match (checkpoint.read()?, paths.resume) {
-        (Some(state), true) => {
-            if state.options != *options {
-                return Err(PerceptionError::Invalid(format!(
-                    "{}: the checkpoint was written with other options; resume with the same ones",
-                    checkpoint.state().display()
-                )));
-            }
-            model = load_module(&checkpoint.dir.join("model.bpk"), model)?;
-            let opt = checkpoint.dir.join("optimizer.bpk");
-            optim = optim.load(&opt).map_err(|e| PerceptionError::Format {
-                path: opt,
-                reason: e.to_string(),
-            })?;
-            start = state.step;
-        }
-        (Some(state), false) => {
-            return Err(PerceptionError::Invalid(format!(
-                "{} holds a checkpoint at step {}: pass --resume, or choose another --out",
-                checkpoint.dir.display(),
-                state.step
-            )));
-        }
-        (None, _) => {}
-    }
+    let (resumed, mut optim, start) = checkpoint.resume(paths.resume, options, model, optim)?;
+    model = resumed;
     for step in start..options.steps {
         let drawn = draw(samples, options, step);
         let refs: Vec<&Sample> = drawn.iter().collect();
@@ -475,7 +509,8 @@ pub enum TrainEnd {
     },
 }
 
-fn write_options(path: &Path, options: &TrainOptions) -> Result<(), PerceptionError> {
+/// Writes a run's options as JSON beside its weights.
+pub(crate) fn write_options<O: Serialize>(path: &Path, options: &O) -> Result<(), PerceptionError> {
     let text = serde_json::to_string_pretty(options)
         .map_err(|e| PerceptionError::Invalid(e.to_string()))?;
     std::fs::write(path, text).map_err(|source| PerceptionError::Io {
@@ -569,14 +604,11 @@ pub fn train(
             .join(format!("{}.train.json", options.target.name())),
         options,
     )?;
-    let checkpoint = paths
-        .out
-        .join(format!("{}.checkpoint", options.target.name()));
-    if checkpoint.is_dir() {
-        std::fs::remove_dir_all(&checkpoint).map_err(|source| PerceptionError::Io {
-            path: checkpoint,
-            source,
-        })?;
+    Checkpoint {
+        dir: paths
+            .out
+            .join(format!("{}.checkpoint", options.target.name())),
     }
+    .remove()?;
     Ok(end)
 }

@@ -58,27 +58,25 @@ impl TransNet {
         let mut results: Vec<ObjectEstimate> = Vec::new();
         let mut ready: Vec<(usize, Stage1Input, usize)> = Vec::new();
         for object in &image.meta.objects {
-            let category = object.category_id() as usize;
-            let input = if category == 0 {
-                Err(PerceptionError::Invalid(format!(
-                    "object {}: unknown category {:?}",
-                    object.id, object.category
-                )))
-            } else {
-                Patch::of_object(image, object.id, size).and_then(|p| Stage1Input::from_patch(&p))
+            let prepared = object.category_index().and_then(|category| {
+                let patch = Patch::of_object(image, object.id, size)?;
+                Ok((Stage1Input::from_patch(&patch)?, category))
+            });
+            // Prepared objects wait for the batch below to fill in their estimate.
+            let estimate = match prepared {
+                Ok((input, category)) => {
+                    ready.push((results.len(), input, category));
+                    Err(PerceptionError::Invalid(format!(
+                        "object {}: not estimated",
+                        object.id
+                    )))
+                }
+                Err(e) => Err(e),
             };
-            let slot = results.len();
             results.push(ObjectEstimate {
                 id: object.id,
-                estimate: Err(PerceptionError::Invalid(format!(
-                    "object {}: not estimated",
-                    object.id
-                ))),
+                estimate,
             });
-            match input {
-                Ok(input) => ready.push((slot, input, category - 1)),
-                Err(e) => results[slot].estimate = Err(e),
-            }
         }
         if ready.is_empty() {
             return Ok(results);
