@@ -75,13 +75,8 @@ impl PoseSource {
     ) -> Result<(Isometry3<f64>, [f64; 3]), TaskError> {
         Ok(match *self {
             PoseSource::Oracle => (*truth, size),
-            PoseSource::Transnet => {
-                use crate::transnet_source::{Method, transnet_estimate};
-                transnet_estimate(world, Method::Transnet, instance, seed)?
-            }
-            PoseSource::Baseline => {
-                use crate::transnet_source::{Method, transnet_estimate};
-                transnet_estimate(world, Method::Baseline, instance, seed)?
+            PoseSource::Transnet | PoseSource::Baseline => {
+                crate::transnet_source::transnet_estimate(world, *self, instance, seed)?
             }
             PoseSource::NoisyOracle {
                 translation_m,

@@ -1,5 +1,5 @@
 //! TransNet (or the baseline) as the robot's pose source: the head camera is rendered with the
-//! `l515` sensor, and stage 1 and the method's stage 2 run on it (objects cut out by their
+//! `l515` sensor, and stage 1 and the source's stage 2 run on it (objects cut out by their
 //! ground-truth masks until the learned segmentation exists).
 //!
 //! One camera shot serves every object estimated at the same simulated instant (the target
@@ -12,29 +12,20 @@ use clearbench_perception::stage1::compute_device;
 use clearbench_perception::transnet::TransNet;
 use clearbench_sim::SimWorld;
 use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Isometry3;
 
 use crate::record::CAMERA_FRAME;
 use crate::{
-    TaskError, default_baseline_weights, default_pose_weights, default_stage1_weights,
+    PoseSource, TaskError, default_baseline_weights, default_pose_weights, default_stage1_weights,
     frame_to_image,
 };
-
-/// Which stage 2 estimates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Method {
-    /// Pointformer on the generalized point cloud.
-    Transnet,
-    /// 3D-GCN on the plain point cloud.
-    Baseline,
-}
 
 /// One object's estimate in the world, or why there is none.
 type WorldEstimate = Result<(Isometry3<f64>, [f64; 3]), String>;
 
 /// The estimates of one camera shot.
 struct Shot {
-    method: Method,
+    source: PoseSource,
     time_secs: f64,
     world_seed: u64,
     estimates: Vec<(String, WorldEstimate)>,
@@ -48,7 +39,7 @@ thread_local! {
 
 fn shoot(
     world: &mut SimWorld,
-    method: Method,
+    source: PoseSource,
     seed: u64,
 ) -> Result<Vec<(String, WorldEstimate)>, TaskError> {
     let world_from_camera = world.link_pose(CAMERA_FRAME)?;
@@ -62,14 +53,14 @@ fn shoot(
     )?;
     let image = frame_to_image(&frame, 0, seed);
     let device = compute_device();
-    let (models, stage2) = match method {
-        Method::Transnet => (&TRANSNET, default_pose_weights()),
-        Method::Baseline => (&BASELINE, default_baseline_weights()),
+    let (models, stage2) = match source {
+        PoseSource::Baseline => (&BASELINE, default_baseline_weights()),
+        _ => (&TRANSNET, default_pose_weights()),
     };
     models.with(|cell| {
         let net = cell.get_or_init(|| {
             TransNet::load(&default_stage1_weights(), &stage2, &device)
-                .map_err(|e| format!("{method:?} weights: {e}"))
+                .map_err(|e| format!("{source:?} weights: {e}"))
         });
         let net = net.as_ref().map_err(|e| TaskError::Usage(e.clone()))?;
         let results = net.estimate_image(&image, &device, seed)?;
@@ -93,47 +84,38 @@ fn shoot(
     })
 }
 
-/// `method`'s estimate of `instance` (pose in the world and 3D scale) from the head camera
-/// now, the sensor's noise drawn from `seed` at the first call of this instant.
+/// The camera pose `source`'s estimate of `instance` (pose in the world and 3D scale) from
+/// the head camera now, the sensor's noise drawn from `seed` at the first call of this instant.
 pub(crate) fn transnet_estimate(
     world: &mut SimWorld,
-    method: Method,
+    source: PoseSource,
     instance: &str,
     seed: u64,
 ) -> Result<(Isometry3<f64>, [f64; 3]), TaskError> {
     let (time_secs, world_seed) = (world.time_secs(), world.seed());
-    let cached = LAST.with_borrow(|last| {
-        last.as_ref()
-            .filter(|s| {
-                s.method == method && s.time_secs == time_secs && s.world_seed == world_seed
-            })
-            .map(|s| s.estimates.clone())
+    let current = LAST.with_borrow(|last| {
+        last.as_ref().is_some_and(|s| {
+            s.source == source && s.time_secs == time_secs && s.world_seed == world_seed
+        })
     });
-    let estimates = match cached {
-        Some(e) => e,
-        None => {
-            let e = shoot(world, method, seed)?;
-            LAST.set(Some(Shot {
-                method,
-                time_secs,
-                world_seed,
-                estimates: e.clone(),
-            }));
-            e
-        }
-    };
-    let (_, estimate) = estimates
-        .into_iter()
-        .find(|(name, _)| name == instance)
-        .ok_or_else(|| TaskError::Usage(format!("perception: {instance} is not in view")))?;
-    let (pose, size) =
-        estimate.map_err(|reason| TaskError::Usage(format!("perception: {instance}: {reason}")))?;
-    if !(pose.translation.vector.iter().all(|c| c.is_finite())
-        && (pose.rotation * Vector3::z()).iter().all(|c| c.is_finite()))
-    {
-        return Err(TaskError::Usage(format!(
-            "perception: {instance}: the estimate is not finite"
-        )));
+    if !current {
+        let estimates = shoot(world, source, seed)?;
+        LAST.set(Some(Shot {
+            source,
+            time_secs,
+            world_seed,
+            estimates,
+        }));
     }
-    Ok((pose, size))
+    let estimate = LAST.with_borrow(|last| {
+        last.as_ref()?
+            .estimates
+            .iter()
+            .find(|(name, _)| name == instance)
+            .map(|(_, e)| e.clone())
+    });
+    // Stage 2's decoding refuses non-finite estimates, so what comes back is usable.
+    estimate
+        .ok_or_else(|| TaskError::Usage(format!("perception: {instance} is not in view")))?
+        .map_err(|reason| TaskError::Usage(format!("perception: {instance}: {reason}")))
 }
