@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clearbench_robot::fetch::TUCK;
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
+use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render, render_into};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -55,6 +55,21 @@ fn render_frame(c: &mut Criterion) {
     group.bench_function("640x480 rgb-d head view, 4 objects", |b| {
         b.iter(|| render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3))
     });
+    // A streaming camera renders into the previous frame's buffers.
+    if let Ok(mut frame) = render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3) {
+        group.bench_function("640x480 rgb-d head view, 4 objects, reused frame", |b| {
+            b.iter(|| {
+                render_into(
+                    &scene,
+                    &camera,
+                    &world_from_camera,
+                    DepthProfile::L515,
+                    3,
+                    &mut frame,
+                )
+            })
+        });
+    }
     group.bench_function("640x480 primary rays only (BVH throughput)", |b| {
         b.iter(|| clearbench_sim::render::cast_primary_rays(&scene, &camera, &world_from_camera))
     });

@@ -415,21 +415,13 @@ fn camera_shot(
     Ok(CameraShot {
         time_secs,
         frame: Frame {
-            camera,
-            world_from_camera,
             rgb: rgb
                 .data
                 .chunks_exact(3)
                 .map(|c| [c[0], c[1], c[2]])
                 .collect(),
             depth_raw,
-            depth_gt: Vec::new(),
-            instance: Vec::new(),
-            category: Vec::new(),
-            normal: Vec::new(),
-            transparent: Vec::new(),
-            objects: Vec::new(),
-            rays_cast: 0,
+            ..Frame::empty(camera, world_from_camera)
         },
         points,
         colors,

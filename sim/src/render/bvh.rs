@@ -381,73 +381,74 @@ impl Bvh {
         let r = RayLanes::new(ray);
         let mut best: Option<Hit> = None;
         let mut t_best = t_max;
-        SCRATCH.with_borrow_mut(|scratch| {
-            // Children still to visit, farthest first, with their entry distances: one whose
-            // box starts beyond the best hit so far is dropped when popped.
-            let stack = &mut scratch.closest;
-            stack.clear();
-            let mut reference = 0u32;
-            loop {
-                if reference & LEAF != 0 {
-                    let (start, n) = leaf_range(reference);
-                    for p in start..start + n {
-                        let ts = r.triangles(&self.packets[p], t_min, t_best);
-                        if lane_min(ts) < t_best {
-                            for (lane, &t) in ts.iter().enumerate() {
-                                let triangle = self.order[p * W + lane];
-                                if t < t_best && accept(triangle) {
-                                    t_best = t;
-                                    best = Some(Hit { t, triangle });
-                                }
-                            }
-                        }
-                    }
-                } else {
-                    let node = &self.nodes[reference as usize];
-                    let entry = r.boxes(node, t_min, t_best);
-                    let mut mask = hit_mask(entry);
-                    if mask != 0 {
-                        // One child: go straight in. More: the nearest now, the rest on the
-                        // stack in order.
-                        let first = mask.trailing_zeros() as usize;
+        // Children still to visit, farthest first, with their entry distances: one whose box
+        // starts beyond the best hit so far is dropped when popped.
+        let mut stack = [(0u32, 0f32); STACK];
+        let mut top = 0;
+        let mut reference = 0u32;
+        loop {
+            if reference & LEAF != 0 {
+                let (start, n) = leaf_range(reference);
+                for p in start..start + n {
+                    let (mut mask, ts) = r.triangles(&self.packets[p], t_min, t_best);
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
-                        if mask == 0 {
-                            reference = node.child[first];
-                            continue;
-                        }
-                        let base = stack.len();
-                        stack.push((node.child[first], entry[first]));
-                        while mask != 0 {
-                            let lane = mask.trailing_zeros() as usize;
-                            mask &= mask - 1;
-                            let item = (node.child[lane], entry[lane]);
-                            stack.push(item);
-                            let mut k = stack.len() - 1;
-                            while k > base && stack[k - 1].1 < item.1 {
-                                stack[k] = stack[k - 1];
-                                k -= 1;
-                            }
-                            stack[k] = item;
-                        }
-                        if let Some((nearest, _)) = stack.pop() {
-                            reference = nearest;
-                            continue;
+                        let triangle = self.order[p * W + lane];
+                        if ts[lane] < t_best && accept(triangle) {
+                            t_best = ts[lane];
+                            best = Some(Hit {
+                                t: t_best,
+                                triangle,
+                            });
                         }
                     }
                 }
-                // Next still-useful entry from the stack.
-                loop {
-                    match stack.pop() {
-                        Some((next, t_entry)) if t_entry <= t_best => {
-                            reference = next;
-                            break;
-                        }
-                        Some(_) => {}
-                        None => return best,
+            } else {
+                let node = &self.nodes[reference as usize];
+                let (mut mask, entry) = r.boxes(node, t_min, t_best);
+                if mask != 0 {
+                    // One child: go straight in. More: the nearest now, the rest on the stack
+                    // in order.
+                    let first = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    if mask == 0 {
+                        reference = node.child[first];
+                        continue;
                     }
+                    let base = top;
+                    stack[top] = (node.child[first], entry[first]);
+                    top += 1;
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let item = (node.child[lane], entry[lane]);
+                        let mut k = top;
+                        while k > base && stack[k - 1].1 < item.1 {
+                            stack[k] = stack[k - 1];
+                            k -= 1;
+                        }
+                        stack[k] = item;
+                        top += 1;
+                    }
+                    top -= 1;
+                    reference = stack[top].0;
+                    continue;
                 }
             }
-        })
+            // Next still-useful entry from the stack.
+            loop {
+                if top == 0 {
+                    return best;
+                }
+                top -= 1;
+                let (next, t_entry) = stack[top];
+                if t_entry <= t_best {
+                    reference = next;
+                    break;
+                }
+            }
+        }
     }
 
     /// Visits every hit with `t` in `(t_min, t_max)`, in no particular order, until `visit`
@@ -463,47 +464,40 @@ impl Bvh {
             return false;
         }
         let r = RayLanes::new(ray);
-        SCRATCH.with_borrow_mut(|scratch| {
-            let stack = &mut scratch.any;
-            stack.clear();
-            stack.push(0u32);
-            while let Some(reference) = stack.pop() {
-                if reference & LEAF != 0 {
-                    let (start, n) = leaf_range(reference);
-                    for p in start..start + n {
-                        let ts = r.triangles(&self.packets[p], t_min, t_max);
-                        if lane_min(ts) < t_max {
-                            for (lane, &t) in ts.iter().enumerate() {
-                                if t < t_max && visit(self.order[p * W + lane], t) {
-                                    return true;
-                                }
-                            }
+        let mut stack = [0u32; STACK];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let reference = stack[top];
+            if reference & LEAF != 0 {
+                let (start, n) = leaf_range(reference);
+                for p in start..start + n {
+                    let (mut mask, ts) = r.triangles(&self.packets[p], t_min, t_max);
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        if visit(self.order[p * W + lane], ts[lane]) {
+                            return true;
                         }
                     }
-                    continue;
                 }
-                let node = &self.nodes[reference as usize];
-                let mut mask = hit_mask(r.boxes(node, t_min, t_max));
-                while mask != 0 {
-                    stack.push(node.child[mask.trailing_zeros() as usize]);
-                    mask &= mask - 1;
-                }
+                continue;
             }
-            false
-        })
+            let node = &self.nodes[reference as usize];
+            let (mut mask, _) = r.boxes(node, t_min, t_max);
+            while mask != 0 {
+                stack[top] = node.child[mask.trailing_zeros() as usize];
+                top += 1;
+                mask &= mask - 1;
+            }
+        }
+        false
     }
 }
 
-/// Traversal stacks, one pair per thread, reused across rays.
-#[derive(Default)]
-struct Scratch {
-    closest: Vec<(u32, f32)>,
-    any: Vec<u32>,
-}
-
-thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
-}
+/// Traversal stack entries: three per level of the 4-wide tree, whose depth the build
+/// bounds (SAH to [`SAH_DEPTH`] binary levels, then halving).
+const STACK: usize = 256;
 
 fn leaf_range(reference: u32) -> (usize, usize) {
     let bits = reference & !LEAF;
@@ -511,26 +505,6 @@ fn leaf_range(reference: u32) -> (usize, usize) {
         (bits >> PACKET_BITS) as usize,
         (bits & ((1 << PACKET_BITS) - 1)) as usize,
     )
-}
-
-/// Bit `k` set where lane `k` is finite (a hit).
-#[inline(always)]
-fn hit_mask(lanes: Lanes) -> u32 {
-    let mut mask = 0;
-    for (lane, &t) in lanes.iter().enumerate() {
-        mask |= u32::from(t < f32::INFINITY) << lane;
-    }
-    mask
-}
-
-#[inline(always)]
-fn lane_min(lanes: Lanes) -> f32 {
-    min(min(lanes[0], lanes[1]), min(lanes[2], lanes[3]))
-}
-
-#[inline(always)]
-fn min(a: f32, b: f32) -> f32 {
-    if a < b { a } else { b }
 }
 
 fn set_lane(lanes: &mut f32x4, lane: usize, value: f32) {
@@ -568,9 +542,10 @@ impl RayLanes {
         }
     }
 
-    /// Entry distance into each child's box within `(t_min, t_max)`, `∞` where missed.
+    /// Which children's boxes the ray enters within `(t_min, t_max)` (bit mask), and the
+    /// entry distances.
     #[inline(always)]
-    fn boxes(&self, node: &Node4, t_min: f32, t_max: f32) -> Lanes {
+    fn boxes(&self, node: &Node4, t_min: f32, t_max: f32) -> (u32, Lanes) {
         let b = &node.bounds;
         let mut near = f32x4::splat(t_min);
         let mut far = f32x4::splat(t_max);
@@ -580,14 +555,13 @@ impl RayLanes {
             near = near.fast_max(n);
             far = far.fast_min(f);
         }
-        near.simd_le(far)
-            .bitselect(near, f32x4::splat(f32::INFINITY))
-            .to_array()
+        (near.simd_le(far).to_bitmask(), near.to_array())
     }
 
-    /// Distance to each triangle of the packet within `(t_min, t_max)`, `∞` where missed.
+    /// Which triangles of the packet the ray hits within `(t_min, t_max)` (bit mask), and
+    /// the distances.
     #[inline(always)]
-    fn triangles(&self, p: &Tri4, t_min: f32, t_max: f32) -> Lanes {
+    fn triangles(&self, p: &Tri4, t_min: f32, t_max: f32) -> (u32, Lanes) {
         let [dx, dy, dz] = self.direction;
         let [e1x, e1y, e1z] = p.e1;
         let [e2x, e2y, e2z] = p.e2;
@@ -618,7 +592,7 @@ impl RayLanes {
             & (u + v).simd_le(f32x4::ONE)
             & t.simd_gt(f32x4::splat(t_min))
             & t.simd_lt(f32x4::splat(t_max));
-        hit.bitselect(t, f32x4::splat(f32::INFINITY)).to_array()
+        (hit.to_bitmask(), t.to_array())
     }
 }
 

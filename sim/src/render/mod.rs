@@ -2,10 +2,19 @@
 //! model that fails on glass the way real sensors do, and ground truth for training.
 //!
 //! One [`render`] call casts a ray per pixel through the pinhole [`CameraSpec`] into a
-//! [`RenderScene`] (a BVH over the world's triangles, rows in parallel with rayon) and returns
-//! a [`Frame`]: RGB, raw sensor depth, true depth, instance and category ids, true normals and
-//! the transparent-pixel mask, plus per object its pose, scale and 2D box.
+//! [`RenderScene`] and returns a [`Frame`]: RGB, raw sensor depth, true depth, instance and
+//! category ids, true normals and the transparent-pixel mask, plus per object its pose, scale
+//! and 2D box.
+//!
+//! A frame is traced in three passes, each in parallel with rayon:
+//! 1. camera rays, which all leave the eye, are intersected by binning the triangles under
+//!    their projections in the image;
+//! 2. each pixel is shaded, glass followed through its reflection and refraction rays (cast
+//!    into a BVH), and every lit point leaves a shadow query;
+//! 3. shadow rays, which all reach the point light, are intersected by binning the triangles
+//!    on a cube map around the light, and the light they find is added to their pixels.
 
+mod bundle;
 mod bvh;
 mod camera;
 mod scene;
@@ -54,6 +63,25 @@ pub struct Frame {
     pub objects: Vec<FrameObject>,
     /// Rays cast for this frame: camera, refraction, reflection, shadow and sensor rays.
     pub rays_cast: u64,
+}
+
+impl Frame {
+    /// A frame with no images yet: for [`render_into`], or to fill from a log.
+    pub fn empty(camera: CameraSpec, world_from_camera: Isometry3<f64>) -> Self {
+        Self {
+            camera,
+            world_from_camera,
+            rgb: Vec::new(),
+            depth_raw: Vec::new(),
+            depth_gt: Vec::new(),
+            instance: Vec::new(),
+            category: Vec::new(),
+            normal: Vec::new(),
+            transparent: Vec::new(),
+            objects: Vec::new(),
+            rays_cast: 0,
+        }
+    }
 }
 
 /// An object as seen in one frame.
@@ -155,46 +183,53 @@ fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
     (k >= 0.0).then(|| (d * eta + n * (eta * cos_i - k.sqrt())).normalize())
 }
 
-impl RenderScene {
-    /// Light reaching `p` from the point light: none past an opaque surface, and
-    /// [`GLASS_TRANSMISSION`] per glass surface crossed (one traversal, stopping at the first
-    /// opaque hit).
-    fn shadow(&self, p: Vec3, rays: &mut u64) -> f32 {
-        let to_light = self.light.position - p;
-        let distance = to_light.length();
-        let ray = Ray {
-            origin: p,
-            direction: to_light / distance,
-        };
-        *rays += 1;
-        let mut crossed = 0;
-        let blocked = self.bvh.any_hit(&ray, EPS, distance, |triangle, _| {
-            match self.surfaces[self.surface_of[triangle as usize] as usize] {
-                Surface::Glass { .. } => {
-                    crossed += 1;
-                    false
-                }
-                Surface::Opaque { .. } => true,
-            }
-        });
-        if blocked {
-            0.0
-        } else {
-            GLASS_TRANSMISSION.powi(crossed)
-        }
-    }
+/// A point whose light from the point light is still to be found, and what that light adds
+/// to its pixel's colour.
+struct ShadowQuery {
+    /// The shading point, lifted off its surface.
+    point: Vec3,
+    pixel: u32,
+    /// Linear RGB the pixel gains at full light.
+    gain: Vec3,
+}
 
-    /// Radiance along `ray`, following glass up to `depth` more interfaces.
-    fn trace(&self, ray: &Ray, depth: u32, weight: f32, rays: &mut u64) -> Vec3 {
-        *rays += 1;
+/// One pixel's tracing state: rays cast so far and the shadow queries it leaves.
+struct Tracer<'a> {
+    pixel: u32,
+    rays: &'a mut u64,
+    queries: &'a mut Vec<ShadowQuery>,
+}
+
+impl RenderScene {
+    /// Radiance along `ray` without the point light's direct term, following glass up to
+    /// `depth` more interfaces; `throughput` is the share of it that reaches the pixel.
+    fn trace(
+        &self,
+        ray: &Ray,
+        depth: u32,
+        weight: f32,
+        throughput: Vec3,
+        tracer: &mut Tracer,
+    ) -> Vec3 {
+        *tracer.rays += 1;
         match self.bvh.cast(ray, EPS, f32::MAX) {
-            Some(hit) => self.shade(ray, &hit, depth, weight, rays),
+            Some(hit) => self.shade(ray, &hit, depth, weight, throughput, tracer),
             None => background(ray.direction),
         }
     }
 
-    /// Radiance leaving the surface `hit` along `-ray`.
-    fn shade(&self, ray: &Ray, hit: &Hit, depth: u32, weight: f32, rays: &mut u64) -> Vec3 {
+    /// Radiance leaving the surface `hit` along `-ray`, less the point light's direct term:
+    /// that term depends on the light being visible, so it is left as a [`ShadowQuery`]
+    /// (all shadow rays are cast together afterwards, see [`bundle::light_visibility`]).
+    fn shade(
+        &self,
+        ray: &Ray,
+        hit: &Hit,
+        depth: u32,
+        weight: f32,
+        throughput: Vec3,
+        tracer: &mut Tracer,
+    ) -> Vec3 {
         let p = ray.origin + ray.direction * hit.t;
         let geometric = self.normals[hit.triangle as usize];
         let n = if geometric.dot(ray.direction) < 0.0 {
@@ -212,14 +247,17 @@ impl RenderScene {
                 let base = texture(tex, albedo, p, n);
                 let diffuse = n.dot(to_light).max(0.0);
                 // Surfaces facing away from the light need no shadow ray.
-                let lit = if diffuse > 0.0 {
-                    self.shadow(p + n * EPS, rays) * self.light.intensity
-                } else {
-                    0.0
-                };
-                let half = (to_light - ray.direction).normalize();
-                let spec = n.dot(half).max(0.0).powi(32) * specular;
-                base * (0.28 + 0.8 * diffuse * lit) + Vec3::splat(spec * lit)
+                if diffuse > 0.0 {
+                    let half = (to_light - ray.direction).normalize();
+                    let spec = n.dot(half).max(0.0).powi(32) * specular;
+                    let lit = (base * (0.8 * diffuse) + Vec3::splat(spec)) * self.light.intensity;
+                    tracer.queries.push(ShadowQuery {
+                        point: p + n * EPS,
+                        pixel: tracer.pixel,
+                        gain: throughput * lit,
+                    });
+                }
+                base * 0.28
             }
             Surface::Glass { ior, tint, .. } => {
                 let tint = Vec3::new(tint[0], tint[1], tint[2]);
@@ -244,36 +282,36 @@ impl RenderScene {
                             origin: p - n * EPS,
                             direction,
                         };
-                        let transmitted =
-                            self.trace(&refracted, depth - 1, weight * (1.0 - schlick), rays);
+                        let share = tint * (1.0 - schlick);
+                        let transmitted = self.trace(
+                            &refracted,
+                            depth - 1,
+                            weight * (1.0 - schlick),
+                            throughput * share,
+                            tracer,
+                        );
                         // The reflection is traced at the first interface only; deeper ones
                         // mirror the background, which keeps a glass pixel to one refraction
                         // chain instead of a tree of rays.
                         let mirrored = if depth == MAX_BOUNCES && weight * schlick > 0.02 {
-                            self.trace(&reflected, depth - 1, weight * schlick, rays)
+                            self.trace(
+                                &reflected,
+                                depth - 1,
+                                weight * schlick,
+                                throughput * schlick,
+                                tracer,
+                            )
                         } else {
                             background(reflected.direction)
                         };
-                        mirrored * schlick + transmitted * tint * (1.0 - schlick) + highlight
+                        mirrored * schlick + transmitted * share + highlight
                     }
-                    None => self.trace(&reflected, depth - 1, weight, rays) + highlight,
+                    None => {
+                        self.trace(&reflected, depth - 1, weight, throughput, tracer) + highlight
+                    }
                 }
             }
         }
-    }
-
-    /// The first opaque surface along `ray`, passing through glass: distance, m.
-    fn first_opaque(&self, ray: &Ray, t_min: f32, rays: &mut u64) -> Option<f32> {
-        *rays += 1;
-        let opaque = |triangle: u32| {
-            matches!(
-                self.surfaces[self.surface_of[triangle as usize] as usize],
-                Surface::Opaque { .. }
-            )
-        };
-        self.bvh
-            .cast_filtered(ray, t_min, f32::MAX, opaque)
-            .map(|hit| hit.t)
     }
 }
 
@@ -300,16 +338,40 @@ fn to_srgb(c: f32) -> u8 {
     SRGB[k.min(SRGB_STEPS - 1)]
 }
 
-/// Per-pixel result of the parallel pass.
-#[derive(Clone, Copy, Default)]
-struct PixelOut {
-    rgb: [u8; 3],
-    depth_raw: f32,
-    depth_gt: f32,
-    instance: u16,
-    category: u8,
-    normal: [f32; 3],
-    transparent: bool,
+/// Working buffers of a render, kept per calling thread between frames: a camera streams
+/// frames of one size, and fresh buffers each frame would cost more in page faults than
+/// the tracing itself.
+#[derive(Default)]
+struct Scratch {
+    camera: bundle::CameraScratch,
+    hits: bundle::CameraHits,
+    light: bundle::LightScratch,
+    linear: Vec<Vec3>,
+    queries: Vec<Vec<ShadowQuery>>,
+    points: Vec<Vec3>,
+    visibility: Vec<f32>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
+}
+
+/// One image row of a frame's outputs, for the parallel pass.
+struct RowOut<'a> {
+    depth_raw: &'a mut [f32],
+    depth_gt: &'a mut [f32],
+    instance: &'a mut [u16],
+    category: &'a mut [u8],
+    normal: &'a mut [[f32; 3]],
+    transparent: &'a mut [bool],
+    linear: &'a mut [Vec3],
+    queries: &'a mut Vec<ShadowQuery>,
+}
+
+/// `buffer` cleared and refilled with `n` copies of `value`, keeping its allocation.
+pub(super) fn reset<T: Clone>(buffer: &mut Vec<T>, n: usize, value: T) {
+    buffer.clear();
+    buffer.resize(n, value);
 }
 
 /// Renders `scene` from `world_from_camera` (optical frame: z forward, x right, y down).
@@ -320,43 +382,143 @@ pub fn render(
     profile: DepthProfile,
     seed: u64,
 ) -> Result<Frame, SimError> {
+    let mut frame = Frame::empty(*camera, *world_from_camera);
+    render_into(scene, camera, world_from_camera, profile, seed, &mut frame)?;
+    Ok(frame)
+}
+
+/// [`render`] into an existing frame, reusing its buffers: for a camera streaming frames.
+/// The result is the same as [`render`]'s.
+pub fn render_into(
+    scene: &RenderScene,
+    camera: &CameraSpec,
+    world_from_camera: &Isometry3<f64>,
+    profile: DepthProfile,
+    seed: u64,
+    frame: &mut Frame,
+) -> Result<(), SimError> {
     camera.validate()?;
+    SCRATCH.with_borrow_mut(|scratch| {
+        render_with(
+            scene,
+            camera,
+            world_from_camera,
+            profile,
+            seed,
+            scratch,
+            frame,
+        )
+    });
+    Ok(())
+}
+
+fn render_with(
+    scene: &RenderScene,
+    camera: &CameraSpec,
+    world_from_camera: &Isometry3<f64>,
+    profile: DepthProfile,
+    seed: u64,
+    scratch: &mut Scratch,
+    frame: &mut Frame,
+) {
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     let rotation = world_from_camera.rotation;
     let origin = world_from_camera.translation.vector;
     let origin = Vec3::new(origin.x as f32, origin.y as f32, origin.z as f32);
     let camera_from_world = rotation.inverse();
+    frame.camera = *camera;
+    frame.world_from_camera = *world_from_camera;
+    reset(&mut frame.depth_raw, w * h, 0.0);
+    reset(&mut frame.depth_gt, w * h, 0.0);
+    reset(&mut frame.instance, w * h, 0);
+    reset(&mut frame.category, w * h, 0);
+    reset(&mut frame.normal, w * h, [0.0; 3]);
+    reset(&mut frame.transparent, w * h, false);
+    reset(&mut scratch.linear, w * h, Vec3::ZERO);
+    scratch.queries.resize_with(h, Vec::new);
+    for row in &mut scratch.queries {
+        row.clear();
+    }
 
-    let mut pixels = vec![PixelOut::default(); w * h];
-    let rays_cast: u64 = pixels
-        .par_chunks_mut(w)
+    // Camera rays, all from the eye: binned by pixel.
+    let Scratch {
+        camera: camera_scratch,
+        hits,
+        light: light_scratch,
+        linear,
+        queries,
+        points,
+        visibility,
+    } = scratch;
+    bundle::camera_hits(
+        &scene.triangles,
+        |t| !scene.is_glass(t),
+        camera,
+        world_from_camera,
+        camera_scratch,
+        hits,
+    );
+    let hits = &*hits;
+    let rows: Vec<RowOut> = frame
+        .depth_raw
+        .chunks_mut(w)
+        .zip(frame.depth_gt.chunks_mut(w))
+        .zip(frame.instance.chunks_mut(w))
+        .zip(frame.category.chunks_mut(w))
+        .zip(frame.normal.chunks_mut(w))
+        .zip(frame.transparent.chunks_mut(w))
+        .zip(linear.chunks_mut(w))
+        .zip(queries.iter_mut())
+        .map(
+            |(
+                ((((((depth_raw, depth_gt), instance), category), normal), transparent), linear),
+                queries,
+            )| RowOut {
+                depth_raw,
+                depth_gt,
+                instance,
+                category,
+                normal,
+                transparent,
+                linear,
+                queries,
+            },
+        )
+        .collect();
+    let traced: u64 = rows
+        .into_par_iter()
         .enumerate()
-        .map(|(v, row)| {
-            let mut rays = 0u64;
-            for (u, out) in row.iter_mut().enumerate() {
+        .map(|(v, out)| {
+            // One camera ray per pixel serves colour, ground truth and the sensor.
+            let mut rays = w as u64;
+            for u in 0..w {
+                let k = v * w + u;
                 let d_cam = Vector3::new(
                     (u as f64 + 0.5 - camera.cx) / camera.fx,
                     (v as f64 + 0.5 - camera.cy) / camera.fy,
                     1.0,
-                )
-                .normalize();
-                let d = rotation * d_cam;
+                );
+                let d = rotation * d_cam.normalize();
                 let ray = Ray {
                     origin,
                     direction: Vec3::new(d.x as f32, d.y as f32, d.z as f32),
                 };
-                // One camera ray serves colour, ground truth and the sensor.
-                rays += 1;
-                let Some(hit) = scene.bvh.cast(&ray, EPS, f32::MAX) else {
-                    let colour = background(ray.direction);
-                    out.rgb = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
+                if hits.triangle[k] == u32::MAX {
+                    out.linear[u] = background(ray.direction);
                     continue;
+                }
+                // The binned depth is the parameter along `d_cam`; the ray's is metric.
+                let gt = hits.depth[k] as f64;
+                let hit = Hit {
+                    t: (gt * d_cam.norm()) as f32,
+                    triangle: hits.triangle[k],
                 };
-                let colour = scene.shade(&ray, &hit, MAX_BOUNCES, 1.0, &mut rays);
-                out.rgb = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
-                // Depth is along the optical axis: t · cos of the ray's angle to it.
-                let z_of = |t: f32| t as f64 * d_cam.z;
-                let gt = z_of(hit.t);
+                let mut tracer = Tracer {
+                    pixel: k as u32,
+                    rays: &mut rays,
+                    queries: out.queries,
+                };
+                out.linear[u] = scene.shade(&ray, &hit, MAX_BOUNCES, 1.0, Vec3::ONE, &mut tracer);
                 let geometric = scene.normals[hit.triangle as usize];
                 let facing = if geometric.dot(ray.direction) < 0.0 {
                     geometric
@@ -365,16 +527,16 @@ pub fn render(
                 };
                 let nc = camera_from_world
                     * Vector3::new(facing.x as f64, facing.y as f64, facing.z as f64);
-                out.depth_gt = gt as f32;
-                out.normal = [nc.x as f32, nc.y as f32, nc.z as f32];
-                let mut rng = PixelRng::new(seed, (v * w + u) as u64);
+                out.depth_gt[u] = gt as f32;
+                out.normal[u] = [nc.x as f32, nc.y as f32, nc.z as f32];
+                let mut rng = PixelRng::new(seed, k as u64);
                 let noisy = |z: f64, rng: &mut PixelRng| {
                     let z = z + l515_sigma_m(z) * rng.gaussian();
                     ((z / L515_QUANTUM_M).round() * L515_QUANTUM_M).max(0.0)
                 };
                 match scene.surfaces[scene.surface_of[hit.triangle as usize] as usize] {
                     Surface::Opaque { .. } => {
-                        out.depth_raw = match profile {
+                        out.depth_raw[u] = match profile {
                             DepthProfile::Ideal => gt as f32,
                             DepthProfile::L515 if gt <= MAX_RANGE_M => noisy(gt, &mut rng) as f32,
                             DepthProfile::L515 => 0.0,
@@ -383,19 +545,19 @@ pub fn render(
                     Surface::Glass {
                         instance, category, ..
                     } => {
-                        out.instance = instance;
-                        out.category = category;
-                        out.transparent = true;
-                        out.depth_raw = match profile {
+                        out.instance[u] = instance;
+                        out.category[u] = category;
+                        out.transparent[u] = true;
+                        out.depth_raw[u] = match profile {
                             DepthProfile::Ideal => gt as f32,
                             DepthProfile::L515 => {
                                 let cos_i = (-ray.direction.dot(facing)).clamp(0.0, 1.0) as f64;
+                                // Pass-through reads the first opaque surface behind the glass.
+                                let behind = hits.opaque_depth[k] as f64;
                                 if rng.uniform() < L515_SPECULAR_PEAK * cos_i.powi(8) {
                                     noisy(gt, &mut rng) as f32
-                                } else if rng.uniform() < L515_PASS_THROUGH {
-                                    scene
-                                        .first_opaque(&ray, hit.t + EPS, &mut rays)
-                                        .map(|t| noisy(z_of(t), &mut rng))
+                                } else if rng.uniform() < L515_PASS_THROUGH && behind.is_finite() {
+                                    Some(noisy(behind, &mut rng))
                                         .filter(|z| *z <= MAX_RANGE_M)
                                         .unwrap_or(0.0) as f32
                                 } else {
@@ -410,76 +572,104 @@ pub fn render(
         })
         .sum();
 
+    // Shadow rays, all to the light: binned around it.
+    points.clear();
+    points.extend(queries.iter().flatten().map(|q| q.point));
+    bundle::light_visibility(
+        &scene.triangles,
+        |t| scene.is_glass(t),
+        scene.light.position,
+        points,
+        GLASS_TRANSMISSION,
+        EPS,
+        light_scratch,
+        visibility,
+    );
+    frame.rays_cast = traced + points.len() as u64;
+    // Each row adds its points' light and converts to sRGB.
+    let mut offsets = Vec::with_capacity(h);
+    let mut offset = 0;
+    for row in queries.iter() {
+        offsets.push(offset);
+        offset += row.len();
+    }
+    reset(&mut frame.rgb, w * h, [0; 3]);
+    frame
+        .rgb
+        .par_chunks_mut(w)
+        .zip(linear.par_chunks_mut(w))
+        .zip(queries.par_iter())
+        .zip(offsets)
+        .enumerate()
+        .for_each(|(v, (((rgb, linear), queries), offset))| {
+            for (query, light) in queries.iter().zip(&visibility[offset..]) {
+                linear[query.pixel as usize - v * w] += query.gain * *light;
+            }
+            for (out, colour) in rgb.iter_mut().zip(linear.iter()) {
+                *out = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
+            }
+        });
+
     // Flying pixels: blends across depth edges.
-    let mut depth_raw: Vec<f32> = pixels.iter().map(|p| p.depth_raw).collect();
     if profile == DepthProfile::L515 {
-        let gt: Vec<f32> = pixels.iter().map(|p| p.depth_gt).collect();
-        for v in 0..h {
-            for u in 0..w {
-                let i = v * w + u;
-                if depth_raw[i] == 0.0 || gt[i] == 0.0 {
-                    continue;
-                }
-                let neighbour = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
-                    .into_iter()
-                    .filter_map(|(du, dv)| {
-                        let (nu, nv) = (u as i64 + du, v as i64 + dv);
-                        (nu >= 0 && nv >= 0 && (nu as usize) < w && (nv as usize) < h)
-                            .then(|| gt[nv as usize * w + nu as usize])
-                    })
-                    .filter(|&z| z > 0.0 && (z - gt[i]).abs() as f64 > FLYING_PIXEL_JUMP_M)
-                    .fold(None, |best: Option<f32>, z| {
-                        Some(best.map_or(z, |b| b.max(z)))
-                    });
-                if let Some(far) = neighbour {
-                    let mut rng = PixelRng::new(seed ^ 0xf1_f1, i as u64);
-                    if rng.uniform() < FLYING_PIXEL_PROBABILITY {
-                        let a = rng.uniform() as f32;
-                        depth_raw[i] = a * depth_raw[i] + (1.0 - a) * far;
+        let gt = &frame.depth_gt;
+        frame
+            .depth_raw
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(v, raw)| {
+                for (u, raw) in raw.iter_mut().enumerate() {
+                    let i = v * w + u;
+                    if *raw == 0.0 || gt[i] == 0.0 {
+                        continue;
+                    }
+                    let neighbour = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
+                        .into_iter()
+                        .filter_map(|(du, dv)| {
+                            let (nu, nv) = (u as i64 + du, v as i64 + dv);
+                            (nu >= 0 && nv >= 0 && (nu as usize) < w && (nv as usize) < h)
+                                .then(|| gt[nv as usize * w + nu as usize])
+                        })
+                        .filter(|&z| z > 0.0 && (z - gt[i]).abs() as f64 > FLYING_PIXEL_JUMP_M)
+                        .fold(None, |best: Option<f32>, z| {
+                            Some(best.map_or(z, |b| b.max(z)))
+                        });
+                    if let Some(far) = neighbour {
+                        let mut rng = PixelRng::new(seed ^ 0xf1_f1, i as u64);
+                        if rng.uniform() < FLYING_PIXEL_PROBABILITY {
+                            let a = rng.uniform() as f32;
+                            *raw = a * *raw + (1.0 - a) * far;
+                        }
                     }
                 }
-            }
-        }
+            });
     }
 
-    let instance: Vec<u16> = pixels.iter().map(|p| p.instance).collect();
-    let objects = scene
-        .objects
-        .iter()
-        .map(|info| {
-            let mut bbox: Option<[u32; 4]> = None;
-            let mut count = 0;
-            for (i, &id) in instance.iter().enumerate() {
-                if id == info.id {
-                    count += 1;
-                    let (u, v) = ((i % w) as u32, (i / w) as u32);
-                    bbox = Some(match bbox {
-                        None => [u, v, u, v],
-                        Some([a, b, c, d]) => [a.min(u), b.min(v), c.max(u), d.max(v)],
-                    });
-                }
-            }
-            FrameObject {
-                info: info.clone(),
-                camera_from_object: world_from_camera.inverse() * info.world_from_object,
-                bbox_px: bbox,
-                pixels: count,
-            }
-        })
-        .collect();
-    Ok(Frame {
-        camera: *camera,
-        world_from_camera: *world_from_camera,
-        rgb: pixels.iter().map(|p| p.rgb).collect(),
-        depth_raw,
-        depth_gt: pixels.iter().map(|p| p.depth_gt).collect(),
-        instance,
-        category: pixels.iter().map(|p| p.category).collect(),
-        normal: pixels.iter().map(|p| p.normal).collect(),
-        transparent: pixels.iter().map(|p| p.transparent).collect(),
-        objects,
-        rays_cast,
-    })
+    // Per object: visible pixels and their box.
+    let mut boxes: Vec<(u32, Option<[u32; 4]>)> = vec![(0, None); scene.objects.len() + 1];
+    for (i, &id) in frame.instance.iter().enumerate() {
+        if id == 0 {
+            continue;
+        }
+        if let Some((count, bbox)) = boxes.get_mut(id as usize) {
+            let (u, v) = ((i % w) as u32, (i / w) as u32);
+            *count += 1;
+            *bbox = Some(match *bbox {
+                None => [u, v, u, v],
+                Some([a, b, c, d]) => [a.min(u), b.min(v), c.max(u), d.max(v)],
+            });
+        }
+    }
+    frame.objects.clear();
+    frame.objects.extend(scene.objects.iter().map(|info| {
+        let (pixels, bbox_px) = boxes.get(info.id as usize).copied().unwrap_or((0, None));
+        FrameObject {
+            info: info.clone(),
+            camera_from_object: world_from_camera.inverse() * info.world_from_object,
+            bbox_px,
+            pixels,
+        }
+    }));
 }
 
 /// Casts one closest-hit ray per pixel (no shading), returning how many hit: the raw ray-cast

@@ -76,6 +76,8 @@ pub struct ObjectInfo {
 /// The scene: a BVH over all triangles with their normals and surfaces, and the light.
 pub struct RenderScene {
     pub(super) bvh: Bvh,
+    /// Every triangle's vertices, world frame, in input order.
+    pub(super) triangles: Vec<[Vec3; 3]>,
     pub(super) normals: Vec<Vec3>,
     pub(super) surface_of: Vec<u16>,
     pub(super) surfaces: Vec<Surface>,
@@ -456,12 +458,21 @@ impl RenderScene {
             .collect();
         Ok(Self {
             bvh: Bvh::build(&b.triangles),
+            triangles: b.triangles,
             normals,
             surface_of: b.surface_of,
             surfaces: b.surfaces,
             light: look.light,
             objects,
         })
+    }
+
+    /// Whether triangle `triangle` is glass.
+    pub(super) fn is_glass(&self, triangle: u32) -> bool {
+        matches!(
+            self.surfaces[self.surface_of[triangle as usize] as usize],
+            Surface::Glass { .. }
+        )
     }
 
     /// BVH statistics `(nodes, leaves, largest leaf, mean leaf size)`.
