@@ -375,16 +375,29 @@ impl Bvh {
         t_max: f32,
         accept: impl Fn(u32) -> bool,
     ) -> Option<Hit> {
+        self.cast_with(ray, t_min, t_max, accept, &mut TraversalStack::default())
+    }
+
+    /// [`Bvh::cast_filtered`] on the caller's traversal stack, which a loop over many rays
+    /// reuses instead of allocating one per ray.
+    pub fn cast_with(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        accept: impl Fn(u32) -> bool,
+        stack: &mut TraversalStack,
+    ) -> Option<Hit> {
         if self.nodes.is_empty() {
             return None;
         }
+        let stack = &mut stack.0;
+        stack.clear();
         let r = RayLanes::new(ray);
         let mut best: Option<Hit> = None;
         let mut t_best = t_max;
         // Children still to visit, farthest first, with their entry distances: one whose box
         // starts beyond the best hit so far is dropped when popped.
-        let mut stack = [(0u32, 0f32); STACK];
-        let mut top = 0;
         let mut reference = 0u32;
         loop {
             if reference & LEAF != 0 {
@@ -416,36 +429,35 @@ impl Bvh {
                         reference = node.child[first];
                         continue;
                     }
-                    let base = top;
-                    stack[top] = (node.child[first], entry[first]);
-                    top += 1;
+                    let base = stack.len();
+                    stack.push((node.child[first], entry[first]));
                     while mask != 0 {
                         let lane = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
                         let item = (node.child[lane], entry[lane]);
-                        let mut k = top;
+                        stack.push(item);
+                        let mut k = stack.len() - 1;
                         while k > base && stack[k - 1].1 < item.1 {
                             stack[k] = stack[k - 1];
                             k -= 1;
                         }
                         stack[k] = item;
-                        top += 1;
                     }
-                    top -= 1;
-                    reference = stack[top].0;
-                    continue;
+                    if let Some((nearest, _)) = stack.pop() {
+                        reference = nearest;
+                        continue;
+                    }
                 }
             }
             // Next still-useful entry from the stack.
             loop {
-                if top == 0 {
-                    return best;
-                }
-                top -= 1;
-                let (next, t_entry) = stack[top];
-                if t_entry <= t_best {
-                    reference = next;
-                    break;
+                match stack.pop() {
+                    Some((next, t_entry)) if t_entry <= t_best => {
+                        reference = next;
+                        break;
+                    }
+                    Some(_) => {}
+                    None => return best,
                 }
             }
         }
@@ -464,11 +476,8 @@ impl Bvh {
             return false;
         }
         let r = RayLanes::new(ray);
-        let mut stack = [0u32; STACK];
-        let mut top = 1;
-        while top > 0 {
-            top -= 1;
-            let reference = stack[top];
+        let mut stack = vec![0u32];
+        while let Some(reference) = stack.pop() {
             if reference & LEAF != 0 {
                 let (start, n) = leaf_range(reference);
                 for p in start..start + n {
@@ -486,8 +495,7 @@ impl Bvh {
             let node = &self.nodes[reference as usize];
             let (mut mask, _) = r.boxes(node, t_min, t_max);
             while mask != 0 {
-                stack[top] = node.child[mask.trailing_zeros() as usize];
-                top += 1;
+                stack.push(node.child[mask.trailing_zeros() as usize]);
                 mask &= mask - 1;
             }
         }
@@ -495,9 +503,10 @@ impl Bvh {
     }
 }
 
-/// Traversal stack entries: three per level of the 4-wide tree, whose depth the build
-/// bounds (SAH to [`SAH_DEPTH`] binary levels, then halving).
-const STACK: usize = 256;
+/// Working space of closest-hit traversals: children still to visit with their entry
+/// distances. Reused across rays, it stops allocating once it has grown to the tree's needs.
+#[derive(Clone, Debug, Default)]
+pub struct TraversalStack(Vec<(u32, f32)>);
 
 fn leaf_range(reference: u32) -> (usize, usize) {
     let bits = reference & !LEAF;

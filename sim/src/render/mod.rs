@@ -19,7 +19,7 @@ mod bvh;
 mod camera;
 mod scene;
 
-pub use bvh::{Bvh, Hit, Ray};
+pub use bvh::{Bvh, Hit, Ray, TraversalStack};
 pub use camera::{
     CameraSpec, DepthProfile, FLYING_PIXEL_JUMP_M, FLYING_PIXEL_PROBABILITY, L515_PASS_THROUGH,
     L515_QUANTUM_M, L515_SPECULAR_PEAK, MAX_RANGE_M, l515_sigma_m,
@@ -198,6 +198,7 @@ struct Tracer<'a> {
     pixel: u32,
     rays: &'a mut u64,
     queries: &'a mut Vec<ShadowQuery>,
+    stack: &'a mut TraversalStack,
 }
 
 impl RenderScene {
@@ -212,7 +213,10 @@ impl RenderScene {
         tracer: &mut Tracer,
     ) -> Vec3 {
         *tracer.rays += 1;
-        match self.bvh.cast(ray, EPS, f32::MAX) {
+        match self
+            .bvh
+            .cast_with(ray, EPS, f32::MAX, |_| true, tracer.stack)
+        {
             Some(hit) => self.shade(ray, &hit, depth, weight, throughput, tracer),
             None => background(ray.direction),
         }
@@ -491,6 +495,7 @@ fn render_with(
         .map(|(v, out)| {
             // One camera ray per pixel serves colour, ground truth and the sensor.
             let mut rays = w as u64;
+            let mut stack = TraversalStack::default();
             for u in 0..w {
                 let k = v * w + u;
                 let d_cam = Vector3::new(
@@ -517,6 +522,7 @@ fn render_with(
                     pixel: k as u32,
                     rays: &mut rays,
                     queries: out.queries,
+                    stack: &mut stack,
                 };
                 out.linear[u] = scene.shade(&ray, &hit, MAX_BOUNCES, 1.0, Vec3::ONE, &mut tracer);
                 let geometric = scene.normals[hit.triangle as usize];
