@@ -39,28 +39,6 @@ impl FixedOriginTriangle {
             k: e2.dot(c),
         }
     }
-
-    /// Lanes of `o + t·d` (directions by axis) that hit within `(t_min, t_max)` as a bit
-    /// mask, and their `t`: the Möller–Trumbore test, lane by lane.
-    #[inline(always)]
-    pub(super) fn hit4(&self, d: [f32x4; 3], t_min: f32x4, t_max: f32x4) -> (u32, f32x4) {
-        let dot = |v: Vec3| {
-            d[0] * f32x4::splat(v.x) + d[1] * f32x4::splat(v.y) + d[2] * f32x4::splat(v.z)
-        };
-        let det = dot(self.a);
-        let inverse = f32x4::ONE / det;
-        let u = dot(self.b) * inverse;
-        let v = dot(self.c) * inverse;
-        let t = f32x4::splat(self.k) * inverse;
-        let zero = f32x4::ZERO;
-        let hit = det.abs().simd_ge(f32x4::splat(1e-12))
-            & u.simd_ge(zero)
-            & v.simd_ge(zero)
-            & (u + v).simd_le(f32x4::ONE)
-            & t.simd_gt(t_min)
-            & t.simd_lt(t_max);
-        (hit.to_bitmask(), t)
-    }
 }
 
 /// Four lanes from `values` at `start`, padded with `fill` past its end.
@@ -78,22 +56,6 @@ fn lanes(values: &[f32], start: usize, fill: f32) -> f32x4 {
         }
     }
     f32x4::new(out)
-}
-
-/// The first four of `rays` (`[dx, dy, dz, t_max]` each) by component, padded with
-/// rays that hit nothing.
-#[inline(always)]
-fn ray_lanes(rays: &[[f32; 4]]) -> ([f32x4; 3], f32x4) {
-    let mut lanes = [[0.0f32; 4]; 4];
-    for (lane, ray) in rays.iter().take(4).enumerate() {
-        for (component, &x) in ray.iter().enumerate() {
-            lanes[component][lane] = x;
-        }
-    }
-    (
-        [lanes[0], lanes[1], lanes[2]].map(f32x4::new),
-        f32x4::new(lanes[3]),
-    )
 }
 
 /// Closest surfaces along the camera ray of every pixel, row-major.
@@ -201,12 +163,10 @@ pub(super) fn camera_hits(
     }
     xs.clear();
     xs.extend((0..w).map(|u| ((u as f64 + 0.5 - camera.cx) / camera.fx) as f32));
-    for buffer in [&mut hits.depth, &mut hits.opaque_depth] {
-        buffer.clear();
-        buffer.resize(w * h, f32::INFINITY);
-    }
-    hits.triangle.clear();
-    hits.triangle.resize(w * h, u32::MAX);
+    // Each band clears its own part.
+    super::fit(&mut hits.depth, w * h, f32::INFINITY);
+    super::fit(&mut hits.opaque_depth, w * h, f32::INFINITY);
+    super::fit(&mut hits.triangle, w * h, u32::MAX);
     let (prepared, xs) = (&*prepared, &*xs);
     hits.depth
         .par_chunks_mut(w * BAND_ROWS)
@@ -258,6 +218,9 @@ fn raster_band(
         triangle,
         opaque_depth,
     } = out;
+    depth.fill(f32::INFINITY);
+    opaque_depth.fill(f32::INFINITY);
+    triangle.fill(u32::MAX);
     let w = xs.len();
     let last_row = first_row + depth.len() / w - 1;
     let near = f32x4::splat(CAMERA_NEAR_M);
@@ -266,32 +229,52 @@ fn raster_band(
             continue;
         };
         let is_opaque = opaque(i);
+        let (a, b, c) = (tri.a, tri.b, tri.c);
+        let [ax, bx, cx] = [a.x, b.x, c.x].map(f32x4::splat);
+        let k_tri = f32x4::splat(tri.k);
         for v in (*v0).max(first_row)..=(*v1).min(last_row) {
-            let y = f32x4::splat(((v as f64 + 0.5 - camera.cy) / camera.fy) as f32);
+            // The ray `(x, y, 1)`: along a row only x varies.
+            let y = ((v as f64 + 0.5 - camera.cy) / camera.fy) as f32;
+            let [a_row, b_row, c_row] =
+                [a.y * y + a.z, b.y * y + b.z, c.y * y + c.z].map(f32x4::splat);
             let row = (v - first_row) * w;
-            for u in (*u0..=*u1).step_by(4) {
+            let mut u = *u0;
+            while u <= *u1 {
                 let x = lanes(xs, u, 0.0);
-                let k = row + u;
-                let t_max = if is_opaque {
-                    lanes(&opaque_depth[k..row + w], 0, 0.0)
-                } else {
-                    lanes(&depth[k..row + w], 0, 0.0)
-                };
-                let (mut mask, z) = tri.hit4([x, y, f32x4::ONE], near, t_max);
+                let det = ax * x + a_row;
+                let bu = bx * x + b_row;
+                let cv = cx * x + c_row;
+                // Barycentrics `bu / det`, `cv / det` inside the triangle, tested by sign.
+                let zero = f32x4::ZERO;
+                let inside = (bu * det).simd_ge(zero)
+                    & (cv * det).simd_ge(zero)
+                    & ((bu + cv) * det).simd_le(det * det)
+                    & det.abs().simd_ge(f32x4::splat(1e-12));
                 // Lanes past the bounds (or the row) are not this triangle's.
-                mask &= (1u32 << (*u1 + 1 - u).min(4)) - 1;
-                let z = z.to_array();
-                while mask != 0 {
-                    let lane = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    if is_opaque {
-                        opaque_depth[k + lane] = z[lane];
-                    }
-                    if z[lane] < depth[k + lane] {
-                        depth[k + lane] = z[lane];
-                        triangle[k + lane] = i;
+                let mut mask = inside.to_bitmask() & ((1u32 << (*u1 + 1 - u).min(4)) - 1);
+                if mask != 0 {
+                    let k = row + u;
+                    let t_max = if is_opaque {
+                        lanes(&opaque_depth[k..row + w], 0, 0.0)
+                    } else {
+                        lanes(&depth[k..row + w], 0, 0.0)
+                    };
+                    let z = k_tri / det;
+                    mask &= (z.simd_gt(near) & z.simd_lt(t_max)).to_bitmask();
+                    let z = z.to_array();
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        if is_opaque {
+                            opaque_depth[k + lane] = z[lane];
+                        }
+                        if z[lane] < depth[k + lane] {
+                            depth[k + lane] = z[lane];
+                            triangle[k + lane] = i;
+                        }
                     }
                 }
+                u += 4;
             }
         }
     }
@@ -302,7 +285,7 @@ const LIGHT_GRID: usize = 256;
 /// Points per parallel task where points are processed in chunks.
 const CHUNK: usize = 8192;
 /// Shadow rays per cell the grids aim at.
-const POINTS_PER_CELL: f64 = 4.0;
+const POINTS_PER_CELL: f64 = 16.0;
 /// Distance from the light inside which triangles are ignored, m.
 const LIGHT_NEAR_M: f32 = 1e-6;
 
@@ -341,49 +324,74 @@ impl FaceGrid {
     }
 }
 
-/// A shadow ray's state once it has met an opaque surface.
-const BLOCKED: u32 = u32::MAX;
+/// Up to four triangles prepared for rays from the light, by lane.
+#[derive(Clone, Copy, Debug)]
+struct LightPacket {
+    a: [[f32; 4]; 3],
+    b: [[f32; 4]; 3],
+    c: [[f32; 4]; 3],
+    k: [f32; 4],
+    /// Lanes holding a triangle, and those of them that are opaque.
+    filled: u32,
+    opaque: u32,
+}
+
+impl LightPacket {
+    const EMPTY: Self = Self {
+        a: [[0.0; 4]; 3],
+        b: [[0.0; 4]; 3],
+        c: [[0.0; 4]; 3],
+        k: [0.0; 4],
+        filled: 0,
+        opaque: 0,
+    };
+
+    fn set(&mut self, lane: usize, tri: &FixedOriginTriangle, opaque: bool) {
+        for axis in 0..3 {
+            self.a[axis][lane] = tri.a[axis];
+            self.b[axis][lane] = tri.b[axis];
+            self.c[axis][lane] = tri.c[axis];
+        }
+        self.k[lane] = tri.k;
+        self.filled |= 1 << lane;
+        self.opaque |= u32::from(opaque) << lane;
+    }
+
+    /// Lanes whose triangle the ray `light + t·d` meets for `t` in `(0, t_max)`.
+    #[inline(always)]
+    fn hits(&self, d: [f32x4; 3], t_max: f32x4) -> u32 {
+        let dot = |v: &[[f32; 4]; 3]| {
+            d[0] * f32x4::new(v[0]) + d[1] * f32x4::new(v[1]) + d[2] * f32x4::new(v[2])
+        };
+        let det = dot(&self.a);
+        let inverse = f32x4::ONE / det;
+        let u = dot(&self.b) * inverse;
+        let v = dot(&self.c) * inverse;
+        let t = f32x4::new(self.k) * inverse;
+        let zero = f32x4::ZERO;
+        let hit = det.abs().simd_ge(f32x4::splat(1e-12))
+            & u.simd_ge(zero)
+            & v.simd_ge(zero)
+            & (u + v).simd_le(f32x4::ONE)
+            & t.simd_gt(zero)
+            & t.simd_lt(t_max);
+        hit.to_bitmask() & self.filled
+    }
+}
 
 /// Buffers of [`light_visibility`], kept between frames.
 #[derive(Default)]
 pub(super) struct LightScratch {
     placed: Vec<(usize, f32, f32)>,
     point_cell: Vec<u32>,
-    point_start: Vec<u32>,
-    next: Vec<u32>,
-    sorted: Vec<u32>,
+    occupied: Vec<bool>,
     rectangles: Vec<[Option<[usize; 4]>; 6]>,
     tri_start: Vec<u32>,
+    next: Vec<u32>,
     cell_tris: Vec<u32>,
-    rays: Vec<[f32; 4]>,
+    packet_start: Vec<u32>,
+    packets: Vec<LightPacket>,
     prepared: Vec<FixedOriginTriangle>,
-    crossings: Vec<u32>,
-}
-
-/// Counting sort: `start[c]..start[c + 1]` of `sorted` come to hold the items of bin `c`,
-/// in input order; `count` items, `next` is working space.
-fn bin_sort(
-    bins: usize,
-    count: usize,
-    each: impl Fn(&mut dyn FnMut(usize, u32)),
-    start: &mut Vec<u32>,
-    next: &mut Vec<u32>,
-    sorted: &mut Vec<u32>,
-) {
-    start.clear();
-    start.resize(bins + 1, 0);
-    each(&mut |bin, _| start[bin + 1] += 1);
-    for c in 0..bins {
-        start[c + 1] += start[c];
-    }
-    next.clear();
-    next.extend_from_slice(start);
-    sorted.clear();
-    sorted.resize(count.max(start[bins] as usize), 0);
-    each(&mut |bin, item| {
-        sorted[next[bin] as usize] = item;
-        next[bin] += 1;
-    });
 }
 
 /// Light reaching each of `points` from `light`, into `visibility`: 0 behind an opaque
@@ -406,20 +414,19 @@ pub(super) fn light_visibility(
     let LightScratch {
         placed,
         point_cell,
-        point_start,
-        next,
-        sorted,
+        occupied,
         rectangles,
         tri_start,
+        next,
         cell_tris,
-        rays,
+        packet_start,
+        packets,
         prepared,
-        crossings,
     } = scratch;
     // Each point's face and coordinates, and per face the points' count and bounds.
     type Extents = [(usize, [f32; 2], [f32; 2]); 6];
     let empty: Extents = [(0, [f32::MAX; 2], [f32::MIN; 2]); 6];
-    reset(placed, points.len(), (0, 0.0, 0.0));
+    super::fit(placed, points.len(), (0, 0.0, 0.0));
     let chunks: Vec<Extents> = placed
         .par_chunks_mut(CHUNK)
         .zip(points.par_chunks(CHUNK))
@@ -444,6 +451,7 @@ pub(super) fn light_visibility(
             x.2 = [x.2[0].max(y.2[0]), x.2[1].max(y.2[1])];
         }
     }
+    // One grid per face over the rays that fall on it, finer where there are more.
     let mut grids = [FaceGrid {
         base: 0,
         cells: [1, 1],
@@ -464,29 +472,19 @@ pub(super) fn light_visibility(
         };
         cell_count += cells[0] * cells[1];
     }
-    // Points sorted by cell.
+    // Each point's cell, and the cells that hold points.
     point_cell.clear();
     point_cell.par_extend(placed.par_iter().map(|&(f, a, b)| {
         let g = &grids[f];
         (g.base + g.cell_of(0, a) * g.cells[1] + g.cell_of(1, b)) as u32
     }));
-    let cells_of_points = &*point_cell;
-    bin_sort(
-        cell_count,
-        points.len(),
-        |visit| {
-            for (i, &c) in cells_of_points.iter().enumerate() {
-                visit(c as usize, i as u32);
-            }
-        },
-        point_start,
-        next,
-        sorted,
-    );
+    reset(occupied, cell_count, false);
+    for &c in point_cell.iter() {
+        occupied[c as usize] = true;
+    }
 
     // Every triangle's cell rectangle on every face that has points.
-    let face_has_points =
-        grids.map(|g| point_start[g.base + g.cells[0] * g.cells[1]] > point_start[g.base]);
+    let face_has_points = extents.map(|(n, _, _)| n > 0);
     rectangles.clear();
     rectangles.par_extend(triangles.par_iter().map(|tri| {
         let r = tri.map(|p| p - light);
@@ -538,99 +536,84 @@ pub(super) fn light_visibility(
         }
         out
     }));
-    // Triangles by cell, only in cells with points.
-    let (rects, starts) = (&*rectangles, &*point_start);
-    bin_sort(
-        cell_count,
-        0,
-        |visit| {
-            for (t, faces) in rects.iter().enumerate() {
-                for (g, rect) in grids.iter().zip(faces) {
-                    let Some([a0, b0, a1, b1]) = *rect else {
-                        continue;
-                    };
-                    for a in a0..=a1 {
-                        for b in b0..=b1 {
-                            let c = g.base + a * g.cells[1] + b;
-                            if starts[c + 1] > starts[c] {
-                                visit(c, t as u32);
-                            }
+    // Triangles by cell (counting sort), only in cells with points.
+    let (rects, occupied) = (&*rectangles, &*occupied);
+    let each = |visit: &mut dyn FnMut(usize, u32)| {
+        for (t, faces) in rects.iter().enumerate() {
+            for (g, rect) in grids.iter().zip(faces) {
+                let Some([a0, b0, a1, b1]) = *rect else {
+                    continue;
+                };
+                for a in a0..=a1 {
+                    for b in b0..=b1 {
+                        let c = g.base + a * g.cells[1] + b;
+                        if occupied[c] {
+                            visit(c, t as u32);
                         }
                     }
                 }
             }
-        },
-        tri_start,
-        next,
-        cell_tris,
-    );
-
-    // Each ray from the light to its point, `t ∈ (0, t_max)`, in cell order.
-    rays.clear();
-    rays.par_extend(sorted.par_iter().map(|&i| {
-        let d = points[i as usize] - light;
-        [d.x, d.y, d.z, 1.0 - clearance / d.length().max(clearance)]
-    }));
+        }
+    };
+    reset(tri_start, cell_count + 1, 0);
+    each(&mut |c, _| tri_start[c + 1] += 1);
+    for c in 0..cell_count {
+        tri_start[c + 1] += tri_start[c];
+    }
+    next.clear();
+    next.extend_from_slice(tri_start);
+    reset(cell_tris, tri_start[cell_count] as usize, 0);
+    each(&mut |c, t| {
+        cell_tris[next[c] as usize] = t;
+        next[c] += 1;
+    });
+    // Each cell's triangles in packets of four, prepared for rays from the light.
     prepared.clear();
     prepared.par_extend(
         triangles
             .par_iter()
             .map(|tri| FixedOriginTriangle::new(tri, light)),
     );
-    // Cells in parallel, in runs of about equal numbers of points; each run owns its points'
-    // slice of the results: glass surfaces crossed, or [`BLOCKED`].
-    crossings.clear();
-    crossings.resize(points.len(), 0);
-    let per_run = points.len().div_ceil(64).max(256);
-    let mut runs = Vec::new();
-    let mut rest = crossings.as_mut_slice();
-    let mut first_cell = 0;
+    reset(packet_start, cell_count + 1, 0);
     for c in 0..cell_count {
-        let taken = (point_start[c + 1] - point_start[first_cell]) as usize;
-        if taken >= per_run || c + 1 == cell_count {
-            let (run, tail) = rest.split_at_mut(taken);
-            runs.push((first_cell..c + 1, run));
-            rest = tail;
-            first_cell = c + 1;
+        packet_start[c + 1] = packet_start[c] + (tri_start[c + 1] - tri_start[c]).div_ceil(4);
+    }
+    reset(
+        packets,
+        packet_start[cell_count] as usize,
+        LightPacket::EMPTY,
+    );
+    for c in 0..cell_count {
+        let list = &cell_tris[tri_start[c] as usize..tri_start[c + 1] as usize];
+        for (k, &t) in list.iter().enumerate() {
+            packets[packet_start[c] as usize + k / 4].set(k % 4, &prepared[t as usize], !glass(t));
         }
     }
-    let rays = &*rays;
-    let (prepared, cell_tris, tri_start) = (&*prepared, &*cell_tris, &*tri_start);
-    runs.into_par_iter().for_each(|(cells, run)| {
-        let offset = starts[cells.start] as usize;
-        for c in cells {
-            let (p0, p1) = (starts[c] as usize, starts[c + 1] as usize);
-            let (t0, t1) = (tri_start[c] as usize, tri_start[c + 1] as usize);
-            for &t in &cell_tris[t0..t1] {
-                let tri = &prepared[t as usize];
-                let is_glass = glass(t);
-                for s in (p0..p1).step_by(4) {
-                    let (d, t_max) = ray_lanes(&rays[s..p1]);
-                    let (mut mask, _) = tri.hit4(d, f32x4::ZERO, t_max);
-                    mask &= (1u32 << (p1 - s).min(4)) - 1;
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let crossing = &mut run[s + lane - offset];
-                        *crossing = if !is_glass || *crossing == BLOCKED {
-                            BLOCKED
-                        } else {
-                            *crossing + 1
-                        };
-                    }
-                }
-            }
-        }
-    });
+
+    // Every point against its cell's packets, in parallel.
+    let (packets, packet_start) = (&*packets, &*packet_start);
     visibility.clear();
-    visibility.resize(points.len(), 0.0);
-    for (&i, &crossing) in sorted.iter().zip(crossings.iter()) {
-        visibility[i as usize] = if crossing == BLOCKED {
-            0.0
-        } else {
-            transmission.powi(crossing as i32)
-        };
-    }
+    visibility.par_extend(
+        points
+            .par_iter()
+            .zip(point_cell.par_iter())
+            .map(|(&p, &c)| {
+                let d = p - light;
+                let t_max = f32x4::splat(1.0 - clearance / d.length().max(clearance));
+                let d = [d.x, d.y, d.z].map(f32x4::splat);
+                let cell = &packets
+                    [packet_start[c as usize] as usize..packet_start[c as usize + 1] as usize];
+                let mut crossed = 0;
+                for packet in cell {
+                    let hits = packet.hits(d, t_max);
+                    if hits & packet.opaque != 0 {
+                        return 0.0;
+                    }
+                    crossed += hits.count_ones();
+                }
+                transmission.powi(crossed as i32)
+            }),
+    );
 }
 
 #[cfg(test)]

@@ -116,9 +116,15 @@ impl PixelRng {
     fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
+    /// A standard normal draw (Marsaglia's polar method: no trigonometry).
     fn gaussian(&mut self) -> f64 {
-        let (u1, u2) = (self.uniform().max(1e-300), self.uniform());
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        loop {
+            let (u, v) = (2.0 * self.uniform() - 1.0, 2.0 * self.uniform() - 1.0);
+            let s = u * u + v * v;
+            if s > 0.0 && s < 1.0 {
+                return u * (-2.0 * s.ln() / s).sqrt();
+            }
+        }
     }
 }
 
@@ -372,6 +378,14 @@ struct RowOut<'a> {
     queries: &'a mut Vec<ShadowQuery>,
 }
 
+/// `buffer` at length `n`, filled with `value` only where it was resized: for buffers whose
+/// every element is written next.
+fn fit<T: Clone>(buffer: &mut Vec<T>, n: usize, value: T) {
+    if buffer.len() != n {
+        reset(buffer, n, value);
+    }
+}
+
 /// `buffer` cleared and refilled with `n` copies of `value`, keeping its allocation.
 pub(super) fn reset<T: Clone>(buffer: &mut Vec<T>, n: usize, value: T) {
     buffer.clear();
@@ -432,13 +446,14 @@ fn render_with(
     let camera_from_world = rotation.inverse();
     frame.camera = *camera;
     frame.world_from_camera = *world_from_camera;
-    reset(&mut frame.depth_raw, w * h, 0.0);
-    reset(&mut frame.depth_gt, w * h, 0.0);
-    reset(&mut frame.instance, w * h, 0);
-    reset(&mut frame.category, w * h, 0);
-    reset(&mut frame.normal, w * h, [0.0; 3]);
-    reset(&mut frame.transparent, w * h, false);
-    reset(&mut scratch.linear, w * h, Vec3::ZERO);
+    // The row pass writes every pixel of these.
+    fit(&mut frame.depth_raw, w * h, 0.0);
+    fit(&mut frame.depth_gt, w * h, 0.0);
+    fit(&mut frame.instance, w * h, 0);
+    fit(&mut frame.category, w * h, 0);
+    fit(&mut frame.normal, w * h, [0.0; 3]);
+    fit(&mut frame.transparent, w * h, false);
+    fit(&mut scratch.linear, w * h, Vec3::ZERO);
     scratch.queries.resize_with(h, Vec::new);
     for row in &mut scratch.queries {
         row.clear();
@@ -508,6 +523,12 @@ fn render_with(
                     origin,
                     direction: Vec3::new(d.x as f32, d.y as f32, d.z as f32),
                 };
+                out.depth_raw[u] = 0.0;
+                out.depth_gt[u] = 0.0;
+                out.instance[u] = 0;
+                out.category[u] = 0;
+                out.normal[u] = [0.0; 3];
+                out.transparent[u] = false;
                 if hits.triangle[k] == u32::MAX {
                     out.linear[u] = background(ray.direction);
                     continue;
@@ -599,7 +620,7 @@ fn render_with(
         offsets.push(offset);
         offset += row.len();
     }
-    reset(&mut frame.rgb, w * h, [0; 3]);
+    fit(&mut frame.rgb, w * h, [0; 3]);
     frame
         .rgb
         .par_chunks_mut(w)
