@@ -443,7 +443,10 @@ fn render_with(
     let rotation = world_from_camera.rotation;
     let origin = world_from_camera.translation.vector;
     let origin = Vec3::new(origin.x as f32, origin.y as f32, origin.z as f32);
-    let camera_from_world = rotation.inverse();
+    // The optical frame's axes in the world, by column, in f32 for the per-pixel work.
+    let axes = rotation.to_rotation_matrix().into_inner().cast::<f32>();
+    let [x_axis, y_axis, z_axis] =
+        [0, 1, 2].map(|c| Vec3::new(axes[(0, c)], axes[(1, c)], axes[(2, c)]));
     frame.camera = *camera;
     frame.world_from_camera = *world_from_camera;
     // The row pass writes every pixel of these.
@@ -511,17 +514,15 @@ fn render_with(
             // One camera ray per pixel serves colour, ground truth and the sensor.
             let mut rays = w as u64;
             let mut stack = TraversalStack::default();
+            let y = ((v as f64 + 0.5 - camera.cy) / camera.fy) as f32;
             for u in 0..w {
                 let k = v * w + u;
-                let d_cam = Vector3::new(
-                    (u as f64 + 0.5 - camera.cx) / camera.fx,
-                    (v as f64 + 0.5 - camera.cy) / camera.fy,
-                    1.0,
-                );
-                let d = rotation * d_cam.normalize();
+                // The pixel's ray is `(x, y, 1)` in the optical frame.
+                let x = ((u as f64 + 0.5 - camera.cx) / camera.fx) as f32;
+                let length = (x * x + y * y + 1.0).sqrt();
                 let ray = Ray {
                     origin,
-                    direction: Vec3::new(d.x as f32, d.y as f32, d.z as f32),
+                    direction: (x_axis * x + y_axis * y + z_axis) / length,
                 };
                 out.depth_raw[u] = 0.0;
                 out.depth_gt[u] = 0.0;
@@ -533,10 +534,10 @@ fn render_with(
                     out.linear[u] = background(ray.direction);
                     continue;
                 }
-                // The binned depth is the parameter along `d_cam`; the ray's is metric.
+                // The binned depth is the parameter along `(x, y, 1)`; the ray's is metric.
                 let gt = hits.depth[k] as f64;
                 let hit = Hit {
-                    t: (gt * d_cam.norm()) as f32,
+                    t: hits.depth[k] * length,
                     triangle: hits.triangle[k],
                 };
                 let mut tracer = Tracer {
@@ -552,10 +553,8 @@ fn render_with(
                 } else {
                     -geometric
                 };
-                let nc = camera_from_world
-                    * Vector3::new(facing.x as f64, facing.y as f64, facing.z as f64);
                 out.depth_gt[u] = gt as f32;
-                out.normal[u] = [nc.x as f32, nc.y as f32, nc.z as f32];
+                out.normal[u] = [x_axis.dot(facing), y_axis.dot(facing), z_axis.dot(facing)];
                 let mut rng = PixelRng::new(seed, k as u64);
                 let noisy = |z: f64, rng: &mut PixelRng| {
                     let z = z + l515_sigma_m(z) * rng.gaussian();
