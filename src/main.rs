@@ -14,11 +14,11 @@ use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
     BenchOptions, BenchTask, EpisodeResult, PoseSource, RenderOptions, SimulateOptions, TaskError,
-    ViewTarget, bench, default_baseline_weights, default_fetch_urdf, default_pose_weights,
+    Trial, ViewTarget, bench, default_baseline_weights, default_fetch_urdf, default_pose_weights,
     default_stage1_weights, demo_reach, eval_depth, eval_pose, evaluation_json, evaluation_table,
     export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, pose_json,
     pose_table, render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
-    simulate, train_stage1, train_stage2, urdf_report, write_frame,
+    simulate, train_stage1, train_stage2, train_trial, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -352,6 +352,10 @@ enum Command {
         /// on the plain point cloud, GPV-Pose-like).
         #[arg(long, default_value = "transnet")]
         method: String,
+        /// pose: train the paper's ablation trial K (1–6, Table 2) instead of --method;
+        /// trial 6 trains one model per category into --out/CATEGORY/.
+        #[arg(long, value_name = "K")]
+        trial: Option<usize>,
         /// AdamW learning rate at the start (cosine decay to a tenth of it).
         #[arg(long, default_value_t = 1e-3)]
         lr: f64,
@@ -379,7 +383,8 @@ enum Command {
     /// Score stage 2 on a test dataset: the paper's Tables 1–3 (3D IoU at 25/50/75 %, 5°5 cm,
     /// 10°5 cm, 10°10 cm) per category.
     EvalPose {
-        /// Method: transnet or baseline.
+        /// Method: transnet, baseline, or an ablation trial trial-1 … trial-6 (weights from
+        /// out/trials/trial-K unless --weights).
         #[arg(long, default_value = "transnet")]
         method: String,
         /// Test dataset (from `clearbench dataset --split test`).
@@ -668,10 +673,33 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             batch,
             stage1,
             method,
+            trial,
             lr,
             checkpoint_every,
         } => {
             let Some(stage1_target) = target.stage1() else {
+                if let Some(k) = trial {
+                    let trial = Trial::get(k)?;
+                    let base = PoseTrainOptions {
+                        steps,
+                        batch_size: batch.unwrap_or(16),
+                        learning_rate: lr,
+                        seed,
+                        checkpoint_every,
+                        ..PoseTrainOptions::default()
+                    };
+                    let stage1 = stage1.unwrap_or_else(default_stage1_weights);
+                    let runs = train_trial(&trial, &data, &stage1, base, &out, resume, overwrite)?;
+                    for (weights, objects, secs) in runs.into_iter() {
+                        if let Some(weights) = weights {
+                            println!(
+                                "trained trial {k} on {objects} objects in {secs:.0} s: {}",
+                                weights.weights().display()
+                            );
+                        }
+                    }
+                    return Ok(());
+                }
                 let defaults = match method.as_str() {
                     "transnet" => PoseTrainOptions::default(),
                     "baseline" => PoseTrainOptions::baseline(),
@@ -737,13 +765,14 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             json,
             seed,
         } => {
-            let default_weights = match method.as_str() {
-                "transnet" => default_pose_weights(),
-                "baseline" => default_baseline_weights(),
-                other => {
+            let trial = Trial::from_method(&method).transpose()?;
+            let default_weights = match (method.as_str(), &trial) {
+                ("transnet", _) => default_pose_weights(),
+                ("baseline", _) => default_baseline_weights(),
+                (_, Some(trial)) => PathBuf::from(format!("out/trials/trial-{}", trial.number)),
+                (other, None) => {
                     return Err(TaskError::Usage(format!(
-                        "--method {other}: expected transnet or baseline (the ablation trials \
-                         are not built yet)"
+                        "--method {other}: expected transnet, baseline or trial-1 … trial-6"
                     )));
                 }
             };
@@ -754,7 +783,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             }
             let weights = weights.unwrap_or(default_weights);
             let stage1 = stage1.unwrap_or_else(default_stage1_weights);
-            let (evaluation, info) = eval_pose(&data, &weights, &stage1, seed)?;
+            let (evaluation, info) = eval_pose(&data, &weights, &stage1, trial.as_ref(), seed)?;
             if json {
                 println!("{:#}", pose_json(&evaluation, &method, &masks));
             } else {

@@ -534,7 +534,18 @@ pub fn evaluate_pose(
     seed: u64,
     device: &Device,
 ) -> Result<PoseEvaluation, PerceptionError> {
-    let points = stage2.config.points;
+    evaluate_pose_per_category(&|_| stage2, samples, seed, device)
+}
+
+/// [`evaluate_pose`] with one model per category: `stage2_of(category)` estimates that
+/// category's objects (the paper's ablation trial 6). The models share their point count.
+pub fn evaluate_pose_per_category<'a>(
+    stage2_of: &dyn Fn(usize) -> &'a Stage2,
+    samples: &[PoseSample],
+    seed: u64,
+    device: &Device,
+) -> Result<PoseEvaluation, PerceptionError> {
+    let points = stage2_of(0).config.points;
     let mut errors: Vec<Option<PoseError>> = Vec::with_capacity(samples.len());
     for (k, chunk) in samples.chunks(64).enumerate() {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ k as u64);
@@ -549,12 +560,20 @@ pub fn evaluate_pose(
             }
         }
         let mut chunk_errors = vec![None; chunk.len()];
-        let refs: Vec<&GeneralizedPointCloud> = clouds.iter().collect();
-        let categories: Vec<usize> = index.iter().map(|&j| chunk[j].category).collect();
-        let estimates = stage2.estimate(&refs, &categories, device)?;
-        for (&j, estimate) in index.iter().zip(estimates) {
-            if let Ok(e) = estimate {
-                chunk_errors[j] = Some(pose_error(&e, &chunk[j]));
+        for category in 0..CATEGORIES {
+            let of: Vec<usize> = (0..index.len())
+                .filter(|&i| chunk[index[i]].category == category)
+                .collect();
+            if of.is_empty() {
+                continue;
+            }
+            let refs: Vec<&GeneralizedPointCloud> = of.iter().map(|&i| &clouds[i]).collect();
+            let estimates =
+                stage2_of(category).estimate(&refs, &vec![category; of.len()], device)?;
+            for (&i, estimate) in of.iter().zip(estimates) {
+                if let Ok(e) = estimate {
+                    chunk_errors[index[i]] = Some(pose_error(&e, &chunk[index[i]]));
+                }
             }
         }
         errors.extend(chunk_errors);

@@ -53,6 +53,12 @@ pub enum Embedding {
 pub enum CloudInput {
     /// The generalized point cloud: RGB, ray direction, completed depth, normal (10).
     Generalized,
+    /// The generalized point cloud without the normal: RGB, ray direction, depth (7); the
+    /// paper's ablation trials 1–2.
+    NoNormal,
+    /// The generalized point cloud without the ray direction: RGB, depth, normal (7); the
+    /// paper's ablation trial 3.
+    NoRay,
     /// A plain point cloud: completed depth × ray direction, the 3D point (3), as GPV-Pose.
     Plain,
 }
@@ -60,9 +66,17 @@ pub enum CloudInput {
 impl CloudInput {
     /// Channels per point.
     pub fn channels(self) -> usize {
+        self.kept().len()
+    }
+
+    /// Which channels of the generalized point cloud the network sees (for `Plain`, the
+    /// three coordinates it computes instead).
+    fn kept(self) -> &'static [usize] {
         match self {
-            CloudInput::Generalized => POINT_CHANNELS,
-            CloudInput::Plain => 3,
+            CloudInput::Generalized => &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9],
+            CloudInput::NoNormal => &[0, 1, 2, 3, 4, 5, 6],
+            CloudInput::NoRay => &[0, 1, 2, 6, 7, 8, 9],
+            CloudInput::Plain => &[0, 1, 2],
         }
     }
 }
@@ -344,13 +358,17 @@ pub fn network_points(cloud: &GeneralizedPointCloud, input: CloudInput) -> Vec<f
             *m += x / n;
         }
     }
-    let mut out = cloud.features.clone();
+    let kept = input.kept();
+    let mut out = Vec::with_capacity(cloud.len() * kept.len());
     let lateral = mean[6] / RESIDUAL_SCALE_M;
-    for point in out.chunks_exact_mut(POINT_CHANNELS) {
+    for point in cloud.features.chunks_exact(POINT_CHANNELS) {
+        let mut centred: [f32; POINT_CHANNELS] = [0.0; POINT_CHANNELS];
+        centred.copy_from_slice(point);
         for c in 3..6 {
-            point[c] = (point[c] - mean[c]) * lateral;
+            centred[c] = (point[c] - mean[c]) * lateral;
         }
-        point[6] = (point[6] - mean[6]) / RESIDUAL_SCALE_M;
+        centred[6] = (point[6] - mean[6]) / RESIDUAL_SCALE_M;
+        out.extend(kept.iter().map(|&c| centred[c]));
     }
     out
 }
@@ -646,6 +664,27 @@ mod tests {
         assert_eq!(index, vec![1, 2, 0, 2, 1, 3, 2, 1]);
         assert_eq!(&direction[..3], &[1.0, 0.0, 0.0]);
         assert_eq!(&direction[18..21], &[-1.0, 0.0, 0.0]);
+    }
+
+    /// The ablations' clouds drop the normal (channels 7–9) or the ray direction (3–5) of
+    /// the generalized cloud and keep the rest as it is.
+    #[test]
+    fn ablation_inputs_drop_their_channels() {
+        let mut cloud = line_cloud(3);
+        for (i, x) in cloud.features.iter_mut().enumerate() {
+            *x = 0.1 * (i % POINT_CHANNELS) as f32 + 0.01 * (i / POINT_CHANNELS) as f32;
+        }
+        let full = network_points(&cloud, CloudInput::Generalized);
+        let no_normal = network_points(&cloud, CloudInput::NoNormal);
+        let no_ray = network_points(&cloud, CloudInput::NoRay);
+        assert_eq!((full.len(), no_normal.len(), no_ray.len()), (30, 21, 21));
+        for k in 0..3 {
+            let point = &full[k * 10..k * 10 + 10];
+            assert_eq!(&no_normal[k * 7..k * 7 + 7], &point[..7]);
+            assert_eq!(&no_ray[k * 7..k * 7 + 3], &point[..3]);
+            assert_eq!(&no_ray[k * 7 + 3..k * 7 + 7], &point[6..]);
+        }
+        assert_eq!(CloudInput::NoRay.channels(), 7);
     }
 
     #[test]

@@ -6,24 +6,135 @@ use std::path::Path;
 use std::time::Instant;
 
 use clearbench_perception::pose_training::{
-    POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions, evaluate_pose,
-    load_pose_samples, load_stage2, train_pose,
+    POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions,
+    evaluate_pose_per_category, load_pose_samples, load_stage2, train_pose,
 };
-use clearbench_perception::stage1::load_consistency;
+use clearbench_perception::stage1::{load_consistency, load_separate};
+use clearbench_perception::stage2::{CloudInput, Embedding};
 use clearbench_perception::{CATEGORY_NAMES, DatasetInfo, Device, WeightsPath};
 use serde_json::{Value, json};
 
 use crate::TaskError;
 use crate::stage1_cmd::{bar, check_run};
 
+/// One of the paper's Table 2 ablation trials: what stage 2 sees and how it is trained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trial {
+    /// Its number, 1–6.
+    pub number: usize,
+    /// Point embedding: Pointformer or 3D-GCN.
+    pub embedding: Embedding,
+    /// The generalized point cloud's channels.
+    pub input: CloudInput,
+    /// Whether stage 1 is the consistency-trained pair (`consistency.*`) rather than the
+    /// separately trained networks (`depth.*`, `normals.*`).
+    pub consistency: bool,
+    /// One model per category rather than one shared model.
+    pub per_category: bool,
+}
+
+/// The trials of the paper's Table 2. All use RGB and depth; trial 5 is TransNet as
+/// shipped, trial 6 TransNet with one model per category.
+pub const TRIALS: [Trial; 6] = [
+    Trial {
+        number: 1,
+        embedding: Embedding::Gcn,
+        input: CloudInput::NoNormal,
+        consistency: false,
+        per_category: false,
+    },
+    Trial {
+        number: 2,
+        embedding: Embedding::Pointformer,
+        input: CloudInput::NoNormal,
+        consistency: false,
+        per_category: false,
+    },
+    Trial {
+        number: 3,
+        embedding: Embedding::Pointformer,
+        input: CloudInput::NoRay,
+        consistency: false,
+        per_category: false,
+    },
+    Trial {
+        number: 4,
+        embedding: Embedding::Pointformer,
+        input: CloudInput::Generalized,
+        consistency: false,
+        per_category: false,
+    },
+    Trial {
+        number: 5,
+        embedding: Embedding::Pointformer,
+        input: CloudInput::Generalized,
+        consistency: true,
+        per_category: false,
+    },
+    Trial {
+        number: 6,
+        embedding: Embedding::Pointformer,
+        input: CloudInput::Generalized,
+        consistency: true,
+        per_category: true,
+    },
+];
+
+impl Trial {
+    /// Trial `k` (1–6).
+    pub fn get(k: usize) -> Result<Self, TaskError> {
+        TRIALS
+            .get(k.wrapping_sub(1))
+            .copied()
+            .ok_or_else(|| TaskError::Usage(format!("trial {k}: the paper's trials are 1–6")))
+    }
+
+    /// Trial `k` from a method name `trial-K`, `None` for other names.
+    pub fn from_method(method: &str) -> Option<Result<Self, TaskError>> {
+        let k = method.strip_prefix("trial-")?;
+        Some(
+            k.parse()
+                .map_err(|_| {
+                    TaskError::Usage(format!("--method {method}: expected trial-1 … trial-6"))
+                })
+                .and_then(Self::get),
+        )
+    }
+
+    /// The training options of this trial, on top of `base`.
+    pub fn options(&self, base: PoseTrainOptions) -> PoseTrainOptions {
+        PoseTrainOptions {
+            embedding: self.embedding,
+            input: self.input,
+            ..base
+        }
+    }
+
+    /// Where the weights of this trial live under `dir`: the folder itself, or per category
+    /// its `CATEGORY/` subfolder.
+    pub fn weights_dirs(&self, dir: &Path) -> Vec<std::path::PathBuf> {
+        if self.per_category {
+            CATEGORY_NAMES.iter().map(|c| dir.join(c)).collect()
+        } else {
+            vec![dir.to_path_buf()]
+        }
+    }
+}
+
 /// Every object of the dataset at `data` with its stage-1 estimate from the weights in
-/// `stage1`, with a progress bar.
+/// `stage1` (the consistency-trained pair, or the separately trained networks), with a
+/// progress bar.
 pub fn read_pose_samples(
     data: &Path,
     stage1: &Path,
+    consistency: bool,
     device: &Device,
 ) -> Result<(DatasetInfo, Vec<PoseSample>), TaskError> {
-    let stage1 = load_consistency(stage1, device)?;
+    let stage1 = if consistency {
+        load_consistency(stage1, device)?
+    } else {
+        load_separate(stage1, device)?
+    };
     let info = DatasetInfo::read(data)?;
     let progress = bar(
         info.images,
@@ -51,6 +162,14 @@ pub fn train_stage2(
     overwrite: bool,
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
     check_run(options.steps, options.batch_size, options.learning_rate)?;
+    check_fresh(out, overwrite)?;
+    let device = clearbench_perception::stage1::compute_device();
+    let (_, samples) = read_pose_samples(data, stage1, true, &device)?;
+    fit_stage2(&samples, options, out, resume)
+}
+
+/// Refuses to overwrite stage-2 weights in `out` unless asked to.
+fn check_fresh(out: &Path, overwrite: bool) -> Result<(), TaskError> {
     let weights = WeightsPath::new(out, POSE_WEIGHTS).weights();
     if weights.exists() && !overwrite {
         return Err(TaskError::Usage(format!(
@@ -58,8 +177,59 @@ pub fn train_stage2(
             weights.display()
         )));
     }
+    Ok(())
+}
+
+/// Trains ablation trial `trial` on the dataset at `data` into `out` (per category into
+/// `out/CATEGORY/`), stage 1 from `stage1`. Returns per model what [`train_stage2`] does.
+pub fn train_trial(
+    trial: &Trial,
+    data: &Path,
+    stage1: &Path,
+    base: PoseTrainOptions,
+    out: &Path,
+    resume: bool,
+    overwrite: bool,
+) -> Result<Vec<(Option<WeightsPath>, usize, f64)>, TaskError> {
+    let options = trial.options(base);
+    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    let dirs = trial.weights_dirs(out);
+    for dir in &dirs {
+        check_fresh(dir, overwrite)?;
+    }
     let device = clearbench_perception::stage1::compute_device();
-    let (_, samples) = read_pose_samples(data, stage1, &device)?;
+    let (_, samples) = read_pose_samples(data, stage1, trial.consistency, &device)?;
+    let mut runs = Vec::new();
+    if trial.per_category {
+        for (category, dir) in dirs.iter().enumerate() {
+            let of: Vec<PoseSample> = samples
+                .iter()
+                .filter(|s| s.category == category)
+                .cloned()
+                .collect();
+            if of.is_empty() {
+                return Err(TaskError::Usage(format!(
+                    "{}: no {} objects to train on",
+                    data.display(),
+                    CATEGORY_NAMES[category]
+                )));
+            }
+            eprintln!("trial {}: {}", trial.number, CATEGORY_NAMES[category]);
+            runs.push(fit_stage2(&of, &options, dir, resume)?);
+        }
+    } else {
+        runs.push(fit_stage2(&samples, &options, out, resume)?);
+    }
+    Ok(runs)
+}
+
+/// Trains stage 2 on `samples` into `out` with a progress display.
+fn fit_stage2(
+    samples: &[PoseSample],
+    options: &PoseTrainOptions,
+    out: &Path,
+    resume: bool,
+) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
     let progress = bar(
         options.steps,
         "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}",
@@ -67,7 +237,7 @@ pub fn train_stage2(
     let started = Instant::now();
     let log_every = (!std::io::stderr().is_terminal()).then_some((options.steps / 20).max(1));
     let mut smoothed: Option<[f32; 4]> = None;
-    let written = train_pose(&samples, options, out, resume, &mut |r| {
+    let written = train_pose(samples, options, out, resume, &mut |r| {
         let now = [r.loss, r.terms.translation, r.terms.axis_z, r.terms.scale];
         let s = smoothed.map_or(now, |s| [0, 1, 2, 3].map(|k| 0.95 * s[k] + 0.05 * now[k]));
         smoothed = Some(s);
@@ -94,16 +264,26 @@ pub fn train_stage2(
     Ok((written, samples.len(), started.elapsed().as_secs_f64()))
 }
 
-/// The pose evaluation of the stage-2 weights in `weights` on the dataset at `data`.
+/// The pose evaluation of the stage-2 weights in `weights` on the dataset at `data`: one
+/// shared model, or with `trial` that trial's (per category from `weights/CATEGORY/`, and
+/// its stage 1).
 pub fn eval_pose(
     data: &Path,
     weights: &Path,
     stage1: &Path,
+    trial: Option<&Trial>,
     seed: u64,
 ) -> Result<(PoseEvaluation, DatasetInfo), TaskError> {
     let device = clearbench_perception::stage1::compute_device();
-    let stage2 = load_stage2(weights, &device)?;
-    let (info, samples) = read_pose_samples(data, stage1, &device)?;
+    let models = match trial {
+        Some(trial) => trial.weights_dirs(weights),
+        None => vec![weights.to_path_buf()],
+    }
+    .iter()
+    .map(|dir| load_stage2(dir, &device))
+    .collect::<Result<Vec<_>, _>>()?;
+    let consistency = trial.is_none_or(|t| t.consistency);
+    let (info, samples) = read_pose_samples(data, stage1, consistency, &device)?;
     if info.split != "test" {
         eprintln!(
             "warning: {} is the {} split; the paper's tables are measured on the test split",
@@ -111,7 +291,11 @@ pub fn eval_pose(
             info.split
         );
     }
-    Ok((evaluate_pose(&stage2, &samples, seed, &device)?, info))
+    let stage2_of = |category: usize| &models[category.min(models.len() - 1)];
+    Ok((
+        evaluate_pose_per_category(&stage2_of, &samples, seed, &device)?,
+        info,
+    ))
 }
 
 fn scores_json(s: &PoseScores) -> Value {
