@@ -261,6 +261,8 @@ fn bad_stage2_input_names_the_file_or_flag() {
     assert_one_line_error(&["eval-pose", "--method", "trial-9"], "--method trial-9");
     assert_one_line_error(&["eval-pose", "--masks", "predicted"], "--masks predicted");
     assert_one_line_error(&["train", "pose", "--method", "nope"], "--method nope");
+    assert_one_line_error(&["train", "pose", "--trial", "9"], "--trial 9");
+    assert_one_line_error(&["eval-pose", "--method", "trial-x"], "--method trial-x");
     assert_one_line_error(
         &["train", "pose", "--data", &missing],
         "clearbench-no-such-pose-weights",

@@ -81,24 +81,22 @@ pub const TRIALS: [Trial; 6] = [
 ];
 
 impl Trial {
-    /// Trial `k` (1–6).
+    /// Trial `k` (1–6), for `--trial K`.
     pub fn get(k: usize) -> Result<Self, TaskError> {
-        TRIALS
-            .get(k.wrapping_sub(1))
-            .copied()
-            .ok_or_else(|| TaskError::Usage(format!("trial {k}: the paper's trials are 1–6")))
+        Self::numbered(k)
+            .ok_or_else(|| TaskError::Usage(format!("--trial {k}: the paper's trials are 1–6")))
     }
 
-    /// Trial `k` from a method name `trial-K`, `None` for other names.
+    fn numbered(k: usize) -> Option<Self> {
+        TRIALS.get(k.wrapping_sub(1)).copied()
+    }
+
+    /// The trial of a method name `trial-K`; `None` for names without that prefix.
     pub fn from_method(method: &str) -> Option<Result<Self, TaskError>> {
         let k = method.strip_prefix("trial-")?;
-        Some(
-            k.parse()
-                .map_err(|_| {
-                    TaskError::Usage(format!("--method {method}: expected trial-1 … trial-6"))
-                })
-                .and_then(Self::get),
-        )
+        Some(k.parse().ok().and_then(Self::numbered).ok_or_else(|| {
+            TaskError::Usage(format!("--method {method}: expected trial-1 … trial-6"))
+        }))
     }
 
     /// The training options of this trial, on top of `base`.
