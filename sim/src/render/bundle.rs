@@ -386,6 +386,7 @@ pub(super) struct LightScratch {
     point_cell: Vec<u32>,
     occupied: Vec<bool>,
     rectangles: Vec<[Option<[usize; 4]>; 6]>,
+    pairs: Vec<(u32, u32)>,
     tri_start: Vec<u32>,
     next: Vec<u32>,
     cell_tris: Vec<u32>,
@@ -416,6 +417,7 @@ pub(super) fn light_visibility(
         point_cell,
         occupied,
         rectangles,
+        pairs,
         tri_start,
         next,
         cell_tris,
@@ -536,37 +538,35 @@ pub(super) fn light_visibility(
         }
         out
     }));
-    // Triangles by cell (counting sort), only in cells with points.
+    // Every (cell, triangle) pair with points in the cell, in triangle order, found in
+    // parallel; then triangles by cell (counting sort).
     let (rects, occupied) = (&*rectangles, &*occupied);
-    let each = |visit: &mut dyn FnMut(usize, u32)| {
-        for (t, faces) in rects.iter().enumerate() {
-            for (g, rect) in grids.iter().zip(faces) {
-                let Some([a0, b0, a1, b1]) = *rect else {
-                    continue;
-                };
-                for a in a0..=a1 {
-                    for b in b0..=b1 {
-                        let c = g.base + a * g.cells[1] + b;
-                        if occupied[c] {
-                            visit(c, t as u32);
-                        }
-                    }
-                }
-            }
-        }
-    };
+    pairs.clear();
+    pairs.par_extend(rects.par_iter().enumerate().flat_map_iter(|(t, faces)| {
+        grids.iter().zip(faces).flat_map(move |(g, rect)| {
+            let [a0, b0, a1, b1] = rect.unwrap_or([1, 1, 0, 0]);
+            (a0..=a1).flat_map(move |a| {
+                (b0..=b1).filter_map(move |b| {
+                    let c = g.base + a * g.cells[1] + b;
+                    occupied[c].then_some((c as u32, t as u32))
+                })
+            })
+        })
+    }));
     reset(tri_start, cell_count + 1, 0);
-    each(&mut |c, _| tri_start[c + 1] += 1);
+    for &(c, _) in pairs.iter() {
+        tri_start[c as usize + 1] += 1;
+    }
     for c in 0..cell_count {
         tri_start[c + 1] += tri_start[c];
     }
     next.clear();
     next.extend_from_slice(tri_start);
-    reset(cell_tris, tri_start[cell_count] as usize, 0);
-    each(&mut |c, t| {
-        cell_tris[next[c] as usize] = t;
-        next[c] += 1;
-    });
+    reset(cell_tris, pairs.len(), 0);
+    for &(c, t) in pairs.iter() {
+        cell_tris[next[c as usize] as usize] = t;
+        next[c as usize] += 1;
+    }
     // Each cell's triangles in packets of four, prepared for rays from the light.
     prepared.clear();
     prepared.par_extend(
@@ -578,17 +578,18 @@ pub(super) fn light_visibility(
     for c in 0..cell_count {
         packet_start[c + 1] = packet_start[c] + (tri_start[c + 1] - tri_start[c]).div_ceil(4);
     }
-    reset(
-        packets,
-        packet_start[cell_count] as usize,
-        LightPacket::EMPTY,
-    );
-    for c in 0..cell_count {
-        let list = &cell_tris[tri_start[c] as usize..tri_start[c + 1] as usize];
-        for (k, &t) in list.iter().enumerate() {
-            packets[packet_start[c] as usize + k / 4].set(k % 4, &prepared[t as usize], !glass(t));
-        }
-    }
+    let (prepared, cell_tris, tri_start_ref) = (&*prepared, &*cell_tris, &*tri_start);
+    packets.clear();
+    packets.par_extend((0..cell_count).into_par_iter().flat_map_iter(|c| {
+        let list = &cell_tris[tri_start_ref[c] as usize..tri_start_ref[c + 1] as usize];
+        list.chunks(4).map(|four| {
+            let mut packet = LightPacket::EMPTY;
+            for (lane, &t) in four.iter().enumerate() {
+                packet.set(lane, &prepared[t as usize], !glass(t));
+            }
+            packet
+        })
+    }));
 
     // Every point against its cell's packets, in parallel.
     let (packets, packet_start) = (&*packets, &*packet_start);

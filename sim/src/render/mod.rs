@@ -600,7 +600,11 @@ fn render_with(
 
     // Shadow rays, all to the light: binned around it.
     points.clear();
-    points.extend(queries.iter().flatten().map(|q| q.point));
+    points.par_extend(
+        queries
+            .par_iter()
+            .flat_map_iter(|row| row.iter().map(|q| q.point)),
+    );
     bundle::light_visibility(
         &scene.triangles,
         |t| scene.is_glass(t),
