@@ -41,18 +41,15 @@ impl FixedOriginTriangle {
     }
 }
 
-/// Four lanes from `values` at `start`, padded with `fill` past its end.
+/// Four lanes from `values` at `start`, padded with zeros past its end.
 #[inline(always)]
-fn lanes(values: &[f32], start: usize, fill: f32) -> f32x4 {
-    if let Some(four) = values.get(start..start + 4) {
-        let mut out = [0.0; 4];
-        out.copy_from_slice(four);
-        return f32x4::new(out);
-    }
-    let mut out = [fill; 4];
-    for (k, slot) in out.iter_mut().enumerate() {
-        if let Some(&x) = values.get(start + k) {
-            *slot = x;
+fn lanes(values: &[f32], start: usize) -> f32x4 {
+    let mut out = [0.0; 4];
+    match values.get(start..start + 4) {
+        Some(four) => out.copy_from_slice(four),
+        None => {
+            let rest = values.get(start..).unwrap_or_default();
+            out[..rest.len()].copy_from_slice(rest);
         }
     }
     f32x4::new(out)
@@ -69,6 +66,10 @@ pub(super) struct CameraHits {
     /// Depth of the closest opaque surface, m (`∞` where none): what a sensor ray that
     /// passes through glass returns.
     pub opaque_depth: Vec<f32>,
+    /// The `x` of each column's ray `(x, y, 1)`.
+    pub ray_x: Vec<f32>,
+    /// The `y` of each row's ray.
+    pub ray_y: Vec<f32>,
 }
 
 /// Nearest depth a camera ray sees, m.
@@ -121,7 +122,6 @@ fn pixel_bounds(tri: &[Vec3; 3], camera: &CameraSpec) -> Option<[usize; 4]> {
 pub(super) struct CameraScratch {
     prepared: Vec<Option<(FixedOriginTriangle, [usize; 4])>>,
     bands: Vec<Vec<u32>>,
-    xs: Vec<f32>,
 }
 
 /// Casts every pixel's camera ray against `triangles` (world frame) into `hits`: each
@@ -136,11 +136,7 @@ pub(super) fn camera_hits(
 ) {
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     let camera_from_world = world_from_camera.inverse();
-    let CameraScratch {
-        prepared,
-        bands,
-        xs,
-    } = scratch;
+    let CameraScratch { prepared, bands } = scratch;
     prepared.clear();
     prepared.par_extend(triangles.par_iter().map(|tri| {
         let local = tri.map(|p| {
@@ -161,13 +157,18 @@ pub(super) fn camera_hits(
             }
         }
     }
-    xs.clear();
-    xs.extend((0..w).map(|u| ((u as f64 + 0.5 - camera.cx) / camera.fx) as f32));
+    // Pixel `i` has its centre at `i + 0.5`.
+    hits.ray_x.clear();
+    hits.ray_x
+        .extend((0..w).map(|u| ((u as f64 + 0.5 - camera.cx) / camera.fx) as f32));
+    hits.ray_y.clear();
+    hits.ray_y
+        .extend((0..h).map(|v| ((v as f64 + 0.5 - camera.cy) / camera.fy) as f32));
     // Each band clears its own part.
     super::fit(&mut hits.depth, w * h, f32::INFINITY);
     super::fit(&mut hits.opaque_depth, w * h, f32::INFINITY);
     super::fit(&mut hits.triangle, w * h, u32::MAX);
-    let (prepared, xs) = (&*prepared, &*xs);
+    let (prepared, xs, ys) = (&*prepared, &*hits.ray_x, &*hits.ray_y);
     hits.depth
         .par_chunks_mut(w * BAND_ROWS)
         .zip(hits.triangle.par_chunks_mut(w * BAND_ROWS))
@@ -186,7 +187,7 @@ pub(super) fn camera_hits(
                 prepared,
                 &opaque,
                 xs,
-                camera,
+                ys,
             )
         });
 }
@@ -199,11 +200,11 @@ struct BandOut<'a> {
 }
 
 /// Tests the triangles `list` against the pixels of the band starting at `first_row`.
+/// `xs` and `ys` are the columns' and rows' ray coordinates.
 #[allow(
     clippy::too_many_arguments,
-    reason = "the band, its triangles and the camera"
+    reason = "the band, its triangles and the rays"
 )]
-#[inline(never)]
 fn raster_band(
     first_row: usize,
     out: BandOut,
@@ -211,7 +212,7 @@ fn raster_band(
     prepared: &[Option<(FixedOriginTriangle, [usize; 4])>],
     opaque: &(impl Fn(u32) -> bool + Sync),
     xs: &[f32],
-    camera: &CameraSpec,
+    ys: &[f32],
 ) {
     let BandOut {
         depth,
@@ -232,15 +233,15 @@ fn raster_band(
         let (a, b, c) = (tri.a, tri.b, tri.c);
         let [ax, bx, cx] = [a.x, b.x, c.x].map(f32x4::splat);
         let k_tri = f32x4::splat(tri.k);
-        for v in (*v0).max(first_row)..=(*v1).min(last_row) {
+        let rows = (*v0).max(first_row)..=(*v1).min(last_row);
+        for (v, &y) in rows.clone().zip(&ys[rows]) {
             // The ray `(x, y, 1)`: along a row only x varies.
-            let y = ((v as f64 + 0.5 - camera.cy) / camera.fy) as f32;
             let [a_row, b_row, c_row] =
                 [a.y * y + a.z, b.y * y + b.z, c.y * y + c.z].map(f32x4::splat);
             let row = (v - first_row) * w;
             let mut u = *u0;
             while u <= *u1 {
-                let x = lanes(xs, u, 0.0);
+                let x = lanes(xs, u);
                 let det = ax * x + a_row;
                 let bu = bx * x + b_row;
                 let cv = cx * x + c_row;
@@ -255,9 +256,9 @@ fn raster_band(
                 if mask != 0 {
                     let k = row + u;
                     let t_max = if is_opaque {
-                        lanes(&opaque_depth[k..row + w], 0, 0.0)
+                        lanes(&opaque_depth[k..row + w], 0)
                     } else {
-                        lanes(&depth[k..row + w], 0, 0.0)
+                        lanes(&depth[k..row + w], 0)
                     };
                     let z = k_tri / det;
                     mask &= (z.simd_gt(near) & z.simd_lt(t_max)).to_bitmask();

@@ -3,8 +3,8 @@
 //! The build is a binned SAH over all three axes into a binary tree, which is then collapsed
 //! into a 4-wide tree: each node holds the boxes of its four children side by side, and leaves
 //! hold triangles packed four at a time. One ray step therefore tests four boxes or four
-//! triangles with the same instructions (the layout of Embree's BVH4). The lanes are plain
-//! `[f32; 4]` loops that the compiler turns into SSE instructions.
+//! triangles with the same instructions (the layout of Embree's BVH4). The lanes are
+//! `wide::f32x4`.
 
 use rapier3d::math::Vector as Vec3;
 use wide::f32x4;

@@ -514,11 +514,10 @@ fn render_with(
             // One camera ray per pixel serves colour, ground truth and the sensor.
             let mut rays = w as u64;
             let mut stack = TraversalStack::default();
-            let y = ((v as f64 + 0.5 - camera.cy) / camera.fy) as f32;
-            for u in 0..w {
+            let y = hits.ray_y[v];
+            for (u, &x) in hits.ray_x.iter().enumerate() {
                 let k = v * w + u;
                 // The pixel's ray is `(x, y, 1)` in the optical frame.
-                let x = ((u as f64 + 0.5 - camera.cx) / camera.fx) as f32;
                 let length = (x * x + y * y + 1.0).sqrt();
                 let ray = Ray {
                     origin,
