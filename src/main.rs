@@ -678,32 +678,10 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             checkpoint_every,
         } => {
             let Some(stage1_target) = target.stage1() else {
-                if let Some(k) = trial {
-                    let trial = Trial::get(k)?;
-                    let base = PoseTrainOptions {
-                        steps,
-                        batch_size: batch.unwrap_or(16),
-                        learning_rate: lr,
-                        seed,
-                        checkpoint_every,
-                        ..PoseTrainOptions::default()
-                    };
-                    let stage1 = stage1.unwrap_or_else(default_stage1_weights);
-                    let runs = train_trial(&trial, &data, &stage1, base, &out, resume, overwrite)?;
-                    for (weights, objects, secs) in runs.into_iter() {
-                        if let Some(weights) = weights {
-                            println!(
-                                "trained trial {k} on {objects} objects in {secs:.0} s: {}",
-                                weights.weights().display()
-                            );
-                        }
-                    }
-                    return Ok(());
-                }
-                let defaults = match method.as_str() {
-                    "transnet" => PoseTrainOptions::default(),
-                    "baseline" => PoseTrainOptions::baseline(),
-                    other => {
+                let defaults = match (trial, method.as_str()) {
+                    (Some(_), _) | (None, "transnet") => PoseTrainOptions::default(),
+                    (None, "baseline") => PoseTrainOptions::baseline(),
+                    (None, other) => {
                         return Err(TaskError::Usage(format!(
                             "--method {other}: expected transnet or baseline"
                         )));
@@ -718,13 +696,27 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                     ..defaults
                 };
                 let stage1 = stage1.unwrap_or_else(default_stage1_weights);
-                let (written, objects, secs) =
-                    train_stage2(&data, &stage1, &options, &out, resume, overwrite)?;
-                if let Some(weights) = written {
-                    println!(
-                        "trained pose on {objects} objects in {secs:.0} s: {}",
-                        weights.weights().display()
-                    );
+                let runs = match trial {
+                    Some(k) => train_trial(
+                        &Trial::get(k)?,
+                        &data,
+                        &stage1,
+                        options,
+                        &out,
+                        resume,
+                        overwrite,
+                    )?,
+                    None => vec![train_stage2(
+                        &data, &stage1, &options, &out, resume, overwrite,
+                    )?],
+                };
+                for (weights, objects, secs) in runs.into_iter() {
+                    if let Some(weights) = weights {
+                        println!(
+                            "trained pose on {objects} objects in {secs:.0} s: {}",
+                            weights.weights().display()
+                        );
+                    }
                 }
                 return Ok(());
             };
