@@ -6,19 +6,23 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use clearbench_perception::classifier::ClassifierTrainOptions;
 use clearbench_perception::pose_training::PoseTrainOptions;
+use clearbench_perception::segmentation_training::SegTrainOptions;
 use clearbench_perception::training::{RunPaths, TrainEnd};
 use clearbench_perception::{TrainOptions, TrainTarget};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
-    BenchOptions, BenchTask, EpisodeResult, PoseSource, RenderOptions, SimulateOptions, TaskError,
-    Trial, ViewTarget, bench, default_baseline_weights, default_fetch_urdf, default_pose_weights,
-    default_stage1_weights, demo_reach, eval_depth, eval_pose, evaluation_json, evaluation_table,
-    export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, pose_json,
-    pose_table, render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
-    simulate, train_stage1, train_stage2, train_trial, urdf_report, write_frame,
+    BenchOptions, BenchTask, EpisodeResult, Masks, PoseSource, RenderOptions, SimulateOptions,
+    TaskError, Trial, ViewTarget, bench, default_baseline_weights, default_fetch_urdf,
+    default_pose_weights, default_segmentation_weights, default_stage1_weights, demo_reach,
+    eval_depth, eval_pose, eval_segmentation, evaluation_json, evaluation_table, export_meshes,
+    merge_results, objects_table, parse_joint_values, parse_shard, pose_json, pose_table,
+    render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
+    segmentation_json, segmentation_table, simulate, train_classifier_cmd, train_segmentation_cmd,
+    train_stage1, train_stage2, train_trial, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -55,6 +59,11 @@ enum TrainArg {
     /// Stage 2 (Pointformer and the pose and scale decoders) on the shipped stage 1's
     /// estimates, with the paper's loss.
     Pose,
+    /// The instance segmentation network on whole images (class logits and centre
+    /// offsets per cell).
+    Segmentation,
+    /// The segmentation's category head on each object's patch.
+    Classifier,
 }
 
 impl TrainArg {
@@ -64,7 +73,7 @@ impl TrainArg {
             TrainArg::Depth => Some(TrainTarget::Depth),
             TrainArg::Normals => Some(TrainTarget::Normals),
             TrainArg::Consistency => Some(TrainTarget::Consistency),
-            TrainArg::Pose => None,
+            TrainArg::Pose | TrainArg::Segmentation | TrainArg::Classifier => None,
         }
     }
 }
@@ -107,6 +116,10 @@ struct ListArgs {
     /// Simulated-time budget of one episode, s; past it the episode fails as "timeout".
     #[arg(long, default_value_t = 60.0)]
     budget_secs: f64,
+    /// transnet and baseline: masks the objects are cut out with, predicted (the learned
+    /// segmentation) or gt (the renderer's).
+    #[arg(long, default_value = "predicted")]
+    masks: String,
 }
 
 /// The arguments of a benchmark run.
@@ -397,15 +410,34 @@ enum Command {
         /// Folder of the stage-1 weights (default: the shipped assets/weights/stage1).
         #[arg(long)]
         stage1: Option<PathBuf>,
-        /// Masks the patches are cut with: gt (ground truth, as the paper's tables).
+        /// Masks the patches are cut with: gt (ground truth, as the paper's tables) or
+        /// predicted (the learned segmentation; objects it misses count as failures).
         #[arg(long, default_value = "gt")]
         masks: String,
+        /// predicted masks: folder of the segmentation weights (default: the shipped
+        /// assets/weights/segmentation).
+        #[arg(long)]
+        segmentation: Option<PathBuf>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
         /// Seed of the point sampling.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+    },
+    /// Score the instance segmentation on a test dataset: COCO mask AP per category, AP50,
+    /// AP75 and the mean IoU of each object with its best prediction.
+    EvalSegmentation {
+        /// Test dataset (from `clearbench dataset --split test`).
+        #[arg(long, default_value = "out/dataset-test")]
+        data: PathBuf,
+        /// Folder of the segmentation weights (default: the shipped
+        /// assets/weights/segmentation).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
@@ -677,6 +709,44 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             lr,
             checkpoint_every,
         } => {
+            if let TrainArg::Classifier = target {
+                let options = ClassifierTrainOptions {
+                    steps,
+                    batch_size: batch.unwrap_or(32),
+                    learning_rate: lr,
+                    seed,
+                    checkpoint_every,
+                };
+                let (weights, objects, secs) =
+                    train_classifier_cmd(&data, &options, &out, resume, overwrite)?;
+                if let Some(weights) = weights {
+                    println!(
+                        "trained the category head on {objects} objects in {secs:.0} s: {}",
+                        weights.weights().display()
+                    );
+                }
+                return Ok(());
+            }
+            if let TrainArg::Segmentation = target {
+                let options = SegTrainOptions {
+                    steps,
+                    batch_size: batch.unwrap_or(8),
+                    learning_rate: lr,
+                    final_learning_rate: lr / 20.0,
+                    seed,
+                    checkpoint_every,
+                    ..SegTrainOptions::default()
+                };
+                let (weights, images, secs) =
+                    train_segmentation_cmd(&data, &options, &out, resume, overwrite)?;
+                if let Some(weights) = weights {
+                    println!(
+                        "trained segmentation on {images} images in {secs:.0} s: {}",
+                        weights.weights().display()
+                    );
+                }
+                return Ok(());
+            }
             let Some(stage1_target) = target.stage1() else {
                 let defaults = match (trial, method.as_str()) {
                     (Some(_), _) | (None, "transnet") => PoseTrainOptions::default(),
@@ -754,9 +824,11 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             weights,
             stage1,
             masks,
+            segmentation,
             json,
             seed,
         } => {
+            let masks: Masks = masks.parse()?;
             let trial = Trial::from_method(&method).transpose()?;
             let default_weights = match (method.as_str(), &trial) {
                 ("transnet", _) => default_pose_weights(),
@@ -768,18 +840,38 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                     )));
                 }
             };
-            if masks != "gt" {
-                return Err(TaskError::Usage(format!(
-                    "--masks {masks}: only gt is built so far (the segmentation network is not)"
-                )));
-            }
             let weights = weights.unwrap_or(default_weights);
             let stage1 = stage1.unwrap_or_else(default_stage1_weights);
-            let (evaluation, info) = eval_pose(&data, &weights, &stage1, trial.as_ref(), seed)?;
+            let segmentation = (masks == Masks::Predicted)
+                .then(|| segmentation.unwrap_or_else(default_segmentation_weights));
+            let (evaluation, info) = eval_pose(
+                &data,
+                &weights,
+                &stage1,
+                trial.as_ref(),
+                segmentation.as_deref(),
+                seed,
+            )?;
             if json {
-                println!("{:#}", pose_json(&evaluation, &method, &masks));
+                println!("{:#}", pose_json(&evaluation, &method, masks.name()));
             } else {
-                print!("{}", pose_table(&evaluation, &method, &masks, info.images));
+                print!(
+                    "{}",
+                    pose_table(&evaluation, &method, masks.name(), info.images)
+                );
+            }
+        }
+        Command::EvalSegmentation {
+            data,
+            weights,
+            json,
+        } => {
+            let weights = weights.unwrap_or_else(default_segmentation_weights);
+            let (info, scores) = eval_segmentation(&data, &weights)?;
+            if json {
+                println!("{:#}", segmentation_json(&scores));
+            } else {
+                print!("{}", segmentation_table(&scores, info.images));
             }
         }
         Command::EvalDepth {
@@ -915,6 +1007,7 @@ fn bench_options(
         objects,
         split,
         budget_secs,
+        masks,
     } = list;
     let pose_source = match pose_source {
         PoseSourceArg::Oracle => PoseSource::Oracle,
@@ -923,8 +1016,12 @@ fn bench_options(
             rotation_deg: noise_rotation,
             scale_rel: noise_scale,
         },
-        PoseSourceArg::Transnet => PoseSource::Transnet,
-        PoseSourceArg::Baseline => PoseSource::Baseline,
+        PoseSourceArg::Transnet => PoseSource::Transnet {
+            masks: masks.parse()?,
+        },
+        PoseSourceArg::Baseline => PoseSource::Baseline {
+            masks: masks.parse()?,
+        },
     };
     let categories = objects
         .split(',')

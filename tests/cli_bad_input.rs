@@ -1,5 +1,5 @@
-//! Bad input to `clearbench urdf` and `simulate` gives one clear line naming the culprit and
-//! exit code 2, never a panic.
+//! Bad input to the `clearbench` commands (URDFs, flags, weights, datasets) gives one clear
+//! line naming the culprit and exit code 2, never a panic.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -170,6 +170,50 @@ fn bad_bench_flags_are_rejected() {
     assert_one_line_error(&["bench", "pick-place", "--episodes", "0"], "--episodes");
     assert_one_line_error(&["bench", "pick-place", "--objects", "mug"], "mug");
     assert_one_line_error(&["bench", "pick-place", "--jobs", "0"], "--jobs 0");
+    assert_one_line_error(
+        &[
+            "bench",
+            "pick-place",
+            "--pose-source",
+            "transnet",
+            "--masks",
+            "x",
+        ],
+        "--masks x",
+    );
+}
+
+#[test]
+fn bad_segmentation_input_names_the_file_or_flag() {
+    let missing = std::env::temp_dir().join("clearbench-no-such-seg-weights");
+    let missing = missing.display().to_string();
+    assert_one_line_error(
+        &["eval-segmentation", "--weights", &missing],
+        "segmentation.json",
+    );
+    assert_one_line_error(
+        &[
+            "eval-pose",
+            "--masks",
+            "predicted",
+            "--segmentation",
+            &missing,
+        ],
+        "segmentation.json",
+    );
+    assert_one_line_error(
+        &["train", "segmentation", "--data", &missing],
+        "clearbench-no-such-seg-weights",
+    );
+    // Weights that are not burnpack, beside a valid config.
+    let dir = std::env::temp_dir().join(format!("clearbench-bad-seg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).ok();
+    let shipped = repo().join("assets/weights/segmentation/segmentation.json");
+    std::fs::copy(&shipped, dir.join("segmentation.json")).ok();
+    std::fs::write(dir.join("segmentation.bpk"), b"truncated").ok();
+    let d = dir.display().to_string();
+    assert_one_line_error(&["eval-segmentation", "--weights", &d], "segmentation.bpk");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -259,7 +303,7 @@ fn bad_stage2_input_names_the_file_or_flag() {
     let missing = missing.display().to_string();
     assert_one_line_error(&["eval-pose", "--weights", &missing], "pose.json");
     assert_one_line_error(&["eval-pose", "--method", "trial-9"], "--method trial-9");
-    assert_one_line_error(&["eval-pose", "--masks", "predicted"], "--masks predicted");
+    assert_one_line_error(&["eval-pose", "--masks", "drawn"], "--masks drawn");
     assert_one_line_error(&["train", "pose", "--method", "nope"], "--method nope");
     assert_one_line_error(&["train", "pose", "--trial", "9"], "--trial 9");
     assert_one_line_error(&["eval-pose", "--method", "trial-x"], "--method trial-x");

@@ -1,10 +1,11 @@
-//! With `--pose-source transnet` the robot perceives the cup with the shipped TransNet weights
-//! from its head camera: the estimate lies within 2 cm and 5° of the truth, the cup is
-//! picked, and the episode gives byte-identical outcomes when repeated.
+//! With `--pose-source transnet` the robot perceives the cup with the shipped segmentation and
+//! TransNet weights from its head camera (predicted masks, the benchmark's default): the
+//! estimate lies within 2 cm and 5° of the truth, the cup is picked, and the episode gives
+//! byte-identical outcomes when repeated.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_tasks::record::EpisodeLog;
-use clearbench_tasks::{EpisodeRun, PoseSource, default_fetch_urdf, pick_and_place};
+use clearbench_tasks::{EpisodeRun, Masks, PoseSource, default_fetch_urdf, pick_and_place};
 
 #[test]
 fn transnet_perceives_and_picks_a_cup() -> Result<(), Box<dyn std::error::Error>> {
@@ -18,7 +19,9 @@ fn transnet_perceives_and_picks_a_cup() -> Result<(), Box<dyn std::error::Error>
             6038094601263162090,
             [0.75, -0.15],
             &EpisodeRun {
-                pose_source: &PoseSource::Transnet,
+                pose_source: &PoseSource::Transnet {
+                    masks: Masks::Predicted,
+                },
                 budget_secs: 60.0,
                 log: &EpisodeLog::none(),
             },

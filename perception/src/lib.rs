@@ -16,12 +16,16 @@
 //! - [`pose_training`]: the paper's loss, training runs and the pose metrics of Tables 1–3;
 //! - [`transnet`]: both stages on one image.
 //!
-//! Not yet built: the baseline, the 3D-GCN embedding, the ablation trials and the learned
-//! instance segmentation (objects come with their masks).
+//! Segmentation, which finds the objects the stages estimate:
+//! - [`segmentation`]: a dense instance network on the whole RGB-D image (class logits and
+//!   centre offsets per cell), its decoding into masks and the masks' IoUs;
+//! - [`classifier`]: the category head on each found object's patch;
+//! - [`segmentation_training`]: its truth, loss and training run, and mask AP.
 //!
 //! Like `clearbench-robot`, this crate never depends on the simulator: it would run on a real
 //! Fetch.
 
+pub mod classifier;
 pub mod dataset;
 mod error;
 pub mod evaluation;
@@ -32,6 +36,8 @@ pub mod patch;
 pub mod point_cloud;
 pub mod pose_geometry;
 pub mod pose_training;
+pub mod segmentation;
+pub mod segmentation_training;
 pub mod stage1;
 pub mod stage2;
 pub mod training;

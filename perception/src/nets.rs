@@ -227,23 +227,57 @@ pub struct NormalNet {
     up: Interpolate2d,
 }
 
-impl NormalNetConfig {
-    /// Builds the network, with parameters drawn from `device`'s seeded generator.
-    pub fn init(&self, device: &Device) -> NormalNet {
-        let c = |level: usize| self.base_channels << level;
-        NormalNet {
-            encoder: (0..self.levels)
+/// The levels of a U-Net: encoder, bottleneck and decoder.
+struct UNetLevels {
+    encoder: Vec<DoubleConv>,
+    bottleneck: DoubleConv,
+    decoder: Vec<DoubleConv>,
+}
+
+impl UNetLevels {
+    fn new(channels_in: usize, base_channels: usize, levels: usize, device: &Device) -> Self {
+        let c = |level: usize| base_channels << level;
+        Self {
+            encoder: (0..levels)
                 .map(|l| {
-                    let cin = if l == 0 { self.channels_in } else { c(l - 1) };
+                    let cin = if l == 0 { channels_in } else { c(l - 1) };
                     DoubleConv::new(cin, c(l), device)
                 })
                 .collect(),
-            bottleneck: DoubleConv::new(c(self.levels - 1), c(self.levels), device),
+            bottleneck: DoubleConv::new(c(levels - 1), c(levels), device),
             // Decoder level l: upsampled c(l + 1) concatenated with the skip c(l).
-            decoder: (0..self.levels)
+            decoder: (0..levels)
                 .map(|l| DoubleConv::new(c(l + 1) + c(l), c(l), device))
                 .collect(),
-            head: head(c(0), 3, device),
+        }
+    }
+}
+
+/// A U-Net's pass up to its head: `[batch, in, h, w]` → `[batch, base_channels, h, w]`.
+fn unet_features(
+    encoder: &[DoubleConv],
+    bottleneck: &DoubleConv,
+    decoder: &[DoubleConv],
+    (down, up): (&MaxPool2d, &Interpolate2d),
+    x: Tensor<4>,
+) -> Tensor<4> {
+    let (x, skips) = encode(encoder, DoubleConv::forward, down, x);
+    let mut x = bottleneck.forward(x);
+    for (block, skip) in decoder.iter().zip(skips).rev() {
+        x = block.forward(Tensor::cat(vec![up.forward(x), skip], 1));
+    }
+    x
+}
+
+impl NormalNetConfig {
+    /// Builds the network, with parameters drawn from `device`'s seeded generator.
+    pub fn init(&self, device: &Device) -> NormalNet {
+        let levels = UNetLevels::new(self.channels_in, self.base_channels, self.levels, device);
+        NormalNet {
+            encoder: levels.encoder,
+            bottleneck: levels.bottleneck,
+            decoder: levels.decoder,
+            head: head(self.base_channels, 3, device),
             down: down(),
             up: up(),
         }
@@ -254,12 +288,63 @@ impl NormalNet {
     /// # Shapes
     /// `[batch, channels_in, s, s]` → `[batch, 3, s, s]`, unit vectors along dim 1.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        let (x, skips) = encode(&self.encoder, DoubleConv::forward, &self.down, x);
-        let mut x = self.bottleneck.forward(x);
-        for (block, skip) in self.decoder.iter().zip(skips).rev() {
-            x = block.forward(Tensor::cat(vec![self.up.forward(x), skip], 1));
-        }
+        let pools = (&self.down, &self.up);
+        let x = unet_features(&self.encoder, &self.bottleneck, &self.decoder, pools, x);
         unit_vectors(self.head.forward(x))
+    }
+}
+
+/// Configuration of [`SegNet`], the instance segmentation network.
+#[derive(Config, Debug)]
+pub struct SegNetConfig {
+    /// Input channels (see [`crate::segmentation::SEG_INPUT_CHANNELS`]).
+    pub channels_in: usize,
+    /// Output channels: the class logits and the two offset planes (see
+    /// [`crate::segmentation::SEG_OUTPUT_CHANNELS`]).
+    pub channels_out: usize,
+    /// Channels of the first level; each level down doubles them.
+    #[config(default = 16)]
+    pub base_channels: usize,
+    /// Levels below the input resolution.
+    #[config(default = 4)]
+    pub levels: usize,
+}
+
+/// A U-Net from a whole (downsampled) RGB-D image to per-pixel class logits and offsets to
+/// the pixel's instance centre.
+#[derive(Module, Debug)]
+pub struct SegNet {
+    encoder: Vec<DoubleConv>,
+    bottleneck: DoubleConv,
+    decoder: Vec<DoubleConv>,
+    head: Conv2d,
+    down: MaxPool2d,
+    up: Interpolate2d,
+}
+
+impl SegNetConfig {
+    /// Builds the network, with parameters drawn from `device`'s seeded generator.
+    pub fn init(&self, device: &Device) -> SegNet {
+        let levels = UNetLevels::new(self.channels_in, self.base_channels, self.levels, device);
+        SegNet {
+            encoder: levels.encoder,
+            bottleneck: levels.bottleneck,
+            decoder: levels.decoder,
+            head: head(self.base_channels, self.channels_out, device),
+            down: down(),
+            up: up(),
+        }
+    }
+}
+
+impl SegNet {
+    /// # Shapes
+    /// `[batch, channels_in, h, w]` → `[batch, channels_out, h, w]`; `h` and `w` divisible
+    /// by `2^levels`.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let pools = (&self.down, &self.up);
+        let x = unet_features(&self.encoder, &self.bottleneck, &self.decoder, pools, x);
+        self.head.forward(x)
     }
 }
 

@@ -20,15 +20,17 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::PerceptionError;
-use crate::dataset::{CATEGORY_NAMES, DatasetInfo};
+use crate::dataset::{CATEGORY_NAMES, DatasetInfo, RgbdImage};
+use crate::patch::Patch;
 use crate::point_cloud::GeneralizedPointCloud;
 use crate::pose_geometry::{OrientedBox, iou_3d, iou_3d_symmetric, rotation_error_deg};
+use crate::segmentation::{Segmentation, Segmenter, match_to_truth, predicted_image};
 use crate::stage1::{PatchEstimate, Stage1, Stage1Input, WeightsPath, to_vec};
 use crate::stage2::{
     CATEGORIES, CloudInput, Embedding, PoseEstimate, PoseInput, PoseNetConfig, PoseOutput,
     RESIDUAL_SCALE_M, SYMMETRIC, Stage2, stack_clouds,
 };
-use crate::training::{Checkpoint, per_object, write_options};
+use crate::training::{Checkpoint, MIN_VISIBLE_PIXELS, per_object, write_options};
 
 /// One object view for stage 2: its stage-1 input and estimate, and its truth.
 #[derive(Clone, Debug)]
@@ -39,6 +41,9 @@ pub struct PoseSample {
     pub estimate: PatchEstimate,
     /// Category index (0-based).
     pub category: usize,
+    /// The category stage 2 is told: the true one with ground-truth masks, the
+    /// segmentation's with predicted ones.
+    pub seen_as: usize,
     /// Instance name.
     pub instance: String,
     /// True pose in the camera frame.
@@ -66,21 +71,102 @@ pub fn load_pose_samples(
                     normals: Vec::new(),
                 },
                 category,
+                seen_as: category,
                 instance: o.instance.clone(),
                 camera_from_object: o.camera_from_object.isometry(),
                 size_m: o.scale,
             })
         })?;
-    // Stage 1 in batches of 64 fills in each estimate.
-    for chunk in views.chunks_mut(64) {
+    run_stage1(&mut views, stage1, device)?;
+    Ok((info, views, skipped))
+}
+
+/// Stage 1 in batches of 64 fills in each sample's estimate.
+fn run_stage1(
+    samples: &mut [PoseSample],
+    stage1: &Stage1,
+    device: &Device,
+) -> Result<(), PerceptionError> {
+    for chunk in samples.chunks_mut(64) {
         let inputs: Vec<&Stage1Input> = chunk.iter().map(|v| &v.input).collect();
         let estimates = stage1.estimate(&inputs, device)?;
         for (view, estimate) in chunk.iter_mut().zip(estimates) {
             view.estimate = estimate;
         }
     }
-    let samples = views;
-    Ok((info, samples, skipped))
+    Ok(())
+}
+
+/// The samples of one image on predicted masks: each true object with at least
+/// [`MIN_VISIBLE_PIXELS`] is paired with a prediction by [`match_to_truth`] and cut out by
+/// that prediction's mask, stage 2 being told the predicted category. Returns the samples and the true objects per
+/// category that found no prediction or whose patch failed.
+pub fn predicted_samples(
+    image: &RgbdImage,
+    segmentation: &Segmentation,
+    patch_size: usize,
+) -> Result<(Vec<PoseSample>, [usize; CATEGORIES]), PerceptionError> {
+    let truths: Vec<(&crate::dataset::ObjectAnnotation, usize)> = image
+        .meta
+        .objects
+        .iter()
+        .filter(|o| o.visible_pixels >= MIN_VISIBLE_PIXELS)
+        .map(|o| Ok((o, o.category_index()?)))
+        .collect::<Result<_, PerceptionError>>()?;
+    let ids: Vec<u8> = truths.iter().map(|t| t.0.id).collect();
+    let predicted = &segmentation.instances;
+    let t_taken = match_to_truth(segmentation, &image.instance, &ids);
+    let seen = predicted_image(image, segmentation);
+    let mut samples = Vec::new();
+    let mut missed = [0; CATEGORIES];
+    for (t, (object, category)) in truths.iter().enumerate() {
+        let sample = t_taken[t].ok_or(()).and_then(|p| {
+            let patch = Patch::of_object(&seen, predicted[p].id, patch_size).map_err(|_| ())?;
+            Ok(PoseSample {
+                input: Stage1Input::from_patch(&patch).map_err(|_| ())?,
+                estimate: PatchEstimate {
+                    depth_m: Vec::new(),
+                    normals: Vec::new(),
+                },
+                category: *category,
+                seen_as: predicted[p].category,
+                instance: object.instance.clone(),
+                camera_from_object: object.camera_from_object.isometry(),
+                size_m: object.scale,
+            })
+        });
+        match sample {
+            Ok(s) => samples.push(s),
+            Err(()) => missed[*category] += 1,
+        }
+    }
+    Ok((samples, missed))
+}
+
+/// [`load_pose_samples`] on predicted masks (see [`predicted_samples`]): also returns, per
+/// category, the true objects left without a sample, which the evaluation counts as misses.
+pub fn load_predicted_pose_samples(
+    dir: &Path,
+    stage1: &Stage1,
+    segmenter: &Segmenter,
+    device: &Device,
+    on_image: &(dyn Fn() + Sync),
+) -> Result<(DatasetInfo, Vec<PoseSample>, [usize; CATEGORIES]), PerceptionError> {
+    let info = DatasetInfo::read(dir)?;
+    let mut samples = Vec::new();
+    let mut missed = [0; CATEGORIES];
+    for index in 0..info.images {
+        let image = RgbdImage::read(&DatasetInfo::image_dir(dir, index))?;
+        let segmentation = segmenter.segment(&image, device)?;
+        let (of, lost) = predicted_samples(&image, &segmentation, stage1.config.patch_size)?;
+        samples.extend(of);
+        for c in 0..CATEGORIES {
+            missed[c] += lost[c];
+        }
+        on_image();
+    }
+    run_stage1(&mut samples, stage1, device)?;
+    Ok((info, samples, missed))
 }
 
 /// `s_prior`: the mean scale of each category's distinct instances among `samples`, m
@@ -534,14 +620,17 @@ pub fn evaluate_pose(
     seed: u64,
     device: &Device,
 ) -> Result<PoseEvaluation, PerceptionError> {
-    evaluate_pose_per_category(&|_| stage2, samples, seed, device)
+    evaluate_pose_per_category(&|_| stage2, samples, &[0; CATEGORIES], seed, device)
 }
 
-/// [`evaluate_pose`] with one model per category: `stage2_of(category)` estimates that
-/// category's objects (the paper's ablation trial 6). The models share their point count.
+/// [`evaluate_pose`] with one model per category: `stage2_of(category)` estimates the
+/// objects seen as that category (the paper's ablation trial 6). The models share their
+/// point count. `missed[c]` true objects of category `c` without a sample (not found by the
+/// segmentation) count as objects without an estimate.
 pub fn evaluate_pose_per_category<'a>(
     stage2_of: &dyn Fn(usize) -> &'a Stage2,
     samples: &[PoseSample],
+    missed: &[usize; CATEGORIES],
     seed: u64,
     device: &Device,
 ) -> Result<PoseEvaluation, PerceptionError> {
@@ -562,7 +651,7 @@ pub fn evaluate_pose_per_category<'a>(
         let mut chunk_errors = vec![None; chunk.len()];
         for category in 0..CATEGORIES {
             let of: Vec<usize> = (0..index.len())
-                .filter(|&i| chunk[index[i]].category == category)
+                .filter(|&i| chunk[index[i]].seen_as == category)
                 .collect();
             if of.is_empty() {
                 continue;
@@ -587,6 +676,7 @@ pub fn evaluate_pose_per_category<'a>(
             .zip(&errors)
             .filter(|(s, _)| s.category == c)
             .map(|(_, e)| *e)
+            .chain(std::iter::repeat_n(None, missed[c]))
             .collect();
         if of.is_empty() {
             continue;
@@ -609,7 +699,7 @@ pub fn evaluate_pose_per_category<'a>(
         deg5cm5: sums.deg5cm5 / k,
         deg10cm5: sums.deg10cm5 / k,
         deg10cm10: sums.deg10cm10 / k,
-        count: samples.len(),
+        count: samples.len() + missed.iter().sum::<usize>(),
     };
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
@@ -618,7 +708,7 @@ pub fn evaluate_pose_per_category<'a>(
     Ok(PoseEvaluation {
         per_category,
         mean,
-        failures: errors.iter().filter(|e| e.is_none()).count(),
+        failures: errors.iter().filter(|e| e.is_none()).count() + missed.iter().sum::<usize>(),
         median_translation_m: median(errors.iter().flatten().map(|e| e.translation_m).collect()),
         median_rotation_deg: median(errors.iter().flatten().map(|e| e.rotation_deg).collect()),
     })

@@ -248,10 +248,73 @@ impl TrainOptions {
 
     /// Cosine decay from `learning_rate` to `final_learning_rate`.
     pub fn learning_rate_at(&self, step: usize) -> f64 {
-        let x = step as f64 / self.steps.max(1) as f64;
-        let c = 0.5 * (1.0 + (std::f64::consts::PI * x).cos());
-        self.final_learning_rate + (self.learning_rate - self.final_learning_rate) * c
+        cosine_decay(
+            self.learning_rate,
+            self.final_learning_rate,
+            step,
+            self.steps,
+        )
     }
+}
+
+/// The learning rate at `step` of `steps`, decaying from `start` to `end` along a half cosine.
+pub fn cosine_decay(start: f64, end: f64, step: usize, steps: usize) -> f64 {
+    let x = step as f64 / steps.max(1) as f64;
+    end + (start - end) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
+}
+
+/// The value of a one-element loss; a non-finite one is an error naming the step.
+pub(crate) fn finite_loss(loss: &Tensor<1>, step: usize) -> Result<f32, PerceptionError> {
+    let value = loss
+        .clone()
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_or(f32::NAN, |v| v[0]);
+    if !value.is_finite() {
+        return Err(PerceptionError::Invalid(format!(
+            "step {step}: the loss is {value}; lower the learning rate"
+        )));
+    }
+    Ok(value)
+}
+
+/// After `done` of `steps` steps: writes the checkpoint every `every` steps (not after the
+/// last) and when `flow` stops the run early. Returns whether the run stops here.
+pub(crate) fn checkpoint_step<O: Serialize, M: Module>(
+    checkpoint: &Checkpoint,
+    (done, steps, every): (usize, usize, usize),
+    flow: ControlFlow<()>,
+    options: &O,
+    model: &M,
+    optim: &ModuleOptimizer,
+) -> Result<bool, PerceptionError> {
+    let stop = flow.is_break() && done < steps;
+    if stop || (done % every.max(1) == 0 && done < steps) {
+        checkpoint.write(done, options, model.clone(), optim)?;
+    }
+    Ok(stop)
+}
+
+/// Ends a finished run: the weights and config under `weights`, the run's options beside
+/// them (`NAME.train.json`), and the checkpoint removed.
+pub(crate) fn finish_run<C: burn::config::Config, M: Module, O: Serialize>(
+    weights: WeightsPath,
+    config: &C,
+    model: M,
+    options: &O,
+    checkpoint: &Checkpoint,
+) -> Result<TrainEnd, PerceptionError> {
+    let parameters = model.num_params();
+    weights.save(config, model)?;
+    write_options(
+        &weights.dir.join(format!("{}.train.json", weights.name)),
+        options,
+    )?;
+    checkpoint.remove()?;
+    Ok(TrainEnd::Finished {
+        weights,
+        parameters,
+    })
 }
 
 /// One step's figures, for progress displays.
@@ -458,29 +521,17 @@ fn run<C: burn::config::Config, M: Module>(
         let refs: Vec<&Sample> = drawn.iter().collect();
         let (input, truth) = batch(&refs, device);
         let loss = loss_of(&model, &input, &truth);
-        let value = loss
-            .clone()
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_or(f32::NAN, |v| v[0]);
-        if !value.is_finite() {
-            return Err(PerceptionError::Invalid(format!(
-                "step {step}: the loss is {value}; lower the learning rate"
-            )));
-        }
+        let value = finite_loss(&loss, step)?;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(options.learning_rate_at(step), model, grads);
+        let done = step + 1;
         let flow = progress(StepReport {
-            step: step + 1,
+            step: done,
             steps: options.steps,
             loss: value,
         });
-        let done = step + 1;
-        let stop = flow.is_break() && done < options.steps;
-        if stop || (done % options.checkpoint_every.max(1) == 0 && done < options.steps) {
-            checkpoint.write(done, options, model.clone(), &optim)?;
-        }
-        if stop {
+        let at = (done, options.steps, options.checkpoint_every);
+        if checkpoint_step(&checkpoint, at, flow, options, &model, &optim)? {
             return Ok(TrainEnd::Stopped { step: done });
         }
     }

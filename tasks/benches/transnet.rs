@@ -1,14 +1,16 @@
-//! TransNet inference on one head-camera frame of a table with 3 glass objects: stage 1 and
-//! stage 2 on every object, ground-truth masks (`cargo bench -p clearbench-tasks --bench
-//! transnet`). Rendering the frame is not measured.
+//! TransNet inference on one head-camera frame of a table with 3 glass objects
+//! (`cargo bench -p clearbench-tasks --bench transnet`): the segmentation alone; stage 1 and
+//! stage 2 on every object cut out by the ground-truth masks; and the robot's whole pipeline,
+//! segmentation then both stages on the predicted masks. Rendering the frame is not measured.
 
+use clearbench_perception::segmentation::{Segmenter, predicted_image};
 use clearbench_perception::stage1::compute_device;
 use clearbench_perception::transnet::TransNet;
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{
-    RenderOptions, default_fetch_urdf, default_pose_weights, default_stage1_weights,
-    frame_to_image, render_scene,
+    RenderOptions, default_fetch_urdf, default_pose_weights, default_segmentation_weights,
+    default_stage1_weights, frame_to_image, render_scene,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -37,12 +39,32 @@ fn transnet(c: &mut Criterion) {
         .iter()
         .filter(|o| o.bbox.is_some())
         .count();
-    println!("{visible} visible objects");
+    let segmenter = match Segmenter::load(&default_segmentation_weights(), &device) {
+        Ok(s) => s,
+        Err(e) => panic!("cannot load the shipped segmentation weights: {e}"),
+    };
+    let found = segmenter
+        .segment(&image, &device)
+        .map(|s| s.instances.len());
+    println!("{visible} visible objects, {found:?} found by the segmentation");
     let mut group = c.benchmark_group("transnet");
     group.sample_size(20);
+    group.bench_function("segmentation, 640x480 frame", |b| {
+        b.iter(|| segmenter.segment(&image, &device))
+    });
     group.bench_function("stage 1 + stage 2, 3-object 640x480 frame, gt masks", |b| {
         b.iter(|| net.estimate_image(&image, &device, 0))
     });
+    group.bench_function(
+        "segmentation + stage 1 + stage 2, 3-object 640x480 frame, predicted masks",
+        |b| {
+            b.iter(|| {
+                let segmentation = segmenter.segment(&image, &device);
+                segmentation
+                    .and_then(|s| net.estimate_image(&predicted_image(&image, &s), &device, 0))
+            })
+        },
+    );
     group.finish();
 }
 

@@ -226,6 +226,7 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
             "--objects: name at least one category".into(),
         ));
     }
+    crate::transnet_source::check_weights(options.pose_source)?;
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
     let mut list = plan_episodes(options)?;
     if let Some((k, n)) = options.shard {

@@ -16,7 +16,7 @@ use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
 use crate::record::{EpisodeLog, EventLevel, LoggedBox, Recorder};
-use crate::{ArmController, GripHold, TaskError};
+use crate::{ArmController, GripHold, Masks, TaskError};
 
 /// Where the fingers close along a category's height, from the bottom: wine glasses on the
 /// bowl, above their centre of mass; the others at the centre.
@@ -45,11 +45,23 @@ pub enum PoseSource {
         scale_rel: f64,
     },
     /// TransNet on the head camera's `l515` frame, from the shipped weights; objects cut out
-    /// by their ground-truth masks. The object is not looked at again in the hand: its grasp
-    /// is trusted.
-    Transnet,
+    /// by `masks`. The object is not looked at again in the hand: its grasp is trusted.
+    Transnet {
+        /// The learned segmentation's masks, or the renderer's true ones.
+        #[serde(default = "truth_masks")]
+        masks: Masks,
+    },
     /// As `Transnet`, with the baseline's stage 2 (3D-GCN on the plain point cloud).
-    Baseline,
+    Baseline {
+        /// As `Transnet`'s.
+        #[serde(default = "truth_masks")]
+        masks: Masks,
+    },
+}
+
+/// The masks of results written before the choice was recorded.
+fn truth_masks() -> Masks {
+    Masks::Truth
 }
 
 /// How far the estimate was from the truth.
@@ -75,7 +87,7 @@ impl PoseSource {
     ) -> Result<(Isometry3<f64>, [f64; 3]), TaskError> {
         Ok(match *self {
             PoseSource::Oracle => (*truth, size),
-            PoseSource::Transnet | PoseSource::Baseline => {
+            PoseSource::Transnet { .. } | PoseSource::Baseline { .. } => {
                 crate::transnet_source::transnet_estimate(world, *self, instance, seed)?
             }
             PoseSource::NoisyOracle {
@@ -115,7 +127,10 @@ impl PoseSource {
 
     /// Whether the estimates come from the head camera.
     fn is_camera(&self) -> bool {
-        matches!(self, PoseSource::Transnet | PoseSource::Baseline)
+        matches!(
+            self,
+            PoseSource::Transnet { .. } | PoseSource::Baseline { .. }
+        )
     }
 }
 

@@ -9,6 +9,8 @@
 //!   (`clearbench dataset`).
 //! - [`train_stage1`], [`eval_depth`]: TransNet's stage 1 (depth completion and surface
 //!   normals) trained and scored on those datasets (`clearbench train`, `clearbench eval-depth`).
+//! - [`train_segmentation_cmd`], [`eval_segmentation`]: the learned instance masks
+//!   (`clearbench train segmentation`, `clearbench eval-segmentation`).
 //! - [`simulate`]: the Fetch, a table and objects stepped headless (`clearbench simulate`).
 //! - [`ArmController`]: the IK driving the simulated Fetch's motors at [`CONTROL_RATE_HZ`];
 //!   `clearbench demo reach` moves the gripper through targets with it.
@@ -27,6 +29,7 @@ mod objects_info;
 mod pose_cmd;
 pub mod record;
 mod render_cmd;
+mod segmentation_cmd;
 mod simulate;
 mod stage1_cmd;
 mod transnet_source;
@@ -54,6 +57,10 @@ pub use pose_cmd::{
 };
 pub use render_cmd::{
     HEAD_TILT_RAD, RenderOptions, frame_meta, instance_colour, render_scene, write_frame,
+};
+pub use segmentation_cmd::{
+    Masks, default_segmentation_weights, eval_segmentation, segmentation_json, segmentation_table,
+    train_classifier_cmd, train_segmentation_cmd,
 };
 pub use simulate::{SimulateOptions, SimulateReport, default_fetch_urdf, simulate};
 pub use stage1_cmd::{

@@ -1,21 +1,21 @@
 //! `clearbench train pose` and `clearbench eval-pose`: TransNet's second stage trained and
 //! scored on datasets that `clearbench dataset` renders, from the shipped stage 1.
 
-use std::io::IsTerminal;
 use std::path::Path;
-use std::time::Instant;
 
 use clearbench_perception::pose_training::{
     POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions,
-    evaluate_pose_per_category, load_pose_samples, load_stage2, train_pose,
+    evaluate_pose_per_category, load_pose_samples, load_predicted_pose_samples, load_stage2,
+    train_pose,
 };
+use clearbench_perception::segmentation::Segmenter;
 use clearbench_perception::stage1::{load_consistency, load_separate};
-use clearbench_perception::stage2::{CloudInput, Embedding};
+use clearbench_perception::stage2::{CATEGORIES, CloudInput, Embedding};
 use clearbench_perception::{CATEGORY_NAMES, DatasetInfo, Device, WeightsPath};
 use serde_json::{Value, json};
 
 use crate::TaskError;
-use crate::stage1_cmd::{bar, check_run};
+use crate::stage1_cmd::{RunProgress, bar, check_run};
 
 /// One of the paper's Table 2 ablation trials: what stage 2 sees and how it is trained.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -120,14 +120,16 @@ impl Trial {
 }
 
 /// Every object of the dataset at `data` with its stage-1 estimate from the weights in
-/// `stage1` (the consistency-trained pair, or the separately trained networks), with a
-/// progress bar.
+/// `stage1` (the consistency-trained pair, or the separately trained networks), cut out by
+/// the true masks or, given a segmenter, by predicted ones, with a progress bar. Also returns
+/// per category the true objects the segmentation did not find.
 pub fn read_pose_samples(
     data: &Path,
     stage1: &Path,
     consistency: bool,
+    segmenter: Option<&Segmenter>,
     device: &Device,
-) -> Result<(DatasetInfo, Vec<PoseSample>), TaskError> {
+) -> Result<(DatasetInfo, Vec<PoseSample>, [usize; CATEGORIES]), TaskError> {
     let stage1 = if consistency {
         load_consistency(stage1, device)?
     } else {
@@ -138,15 +140,24 @@ pub fn read_pose_samples(
         info.images,
         "reading and running stage 1 {bar:30} {pos}/{len} images  eta {eta}",
     );
-    let (info, samples, _) = load_pose_samples(data, &stage1, device, &|| progress.inc(1))?;
+    let on_image = || progress.inc(1);
+    let (info, samples, missed) = match segmenter {
+        Some(segmenter) => {
+            load_predicted_pose_samples(data, &stage1, segmenter, device, &on_image)?
+        }
+        None => {
+            let (info, samples, _) = load_pose_samples(data, &stage1, device, &on_image)?;
+            (info, samples, [0; CATEGORIES])
+        }
+    };
     progress.finish_and_clear();
-    if samples.is_empty() {
+    if samples.is_empty() && missed.iter().sum::<usize>() == 0 {
         return Err(TaskError::Usage(format!(
             "{}: no object of the dataset has a usable patch",
             data.display()
         )));
     }
-    Ok((info, samples))
+    Ok((info, samples, missed))
 }
 
 /// Trains stage 2 on the dataset at `data` into `out`, with a progress display. Returns the
@@ -162,20 +173,13 @@ pub fn train_stage2(
     check_run(options.steps, options.batch_size, options.learning_rate)?;
     check_fresh(out, overwrite)?;
     let device = clearbench_perception::stage1::compute_device();
-    let (_, samples) = read_pose_samples(data, stage1, true, &device)?;
+    let (_, samples, _) = read_pose_samples(data, stage1, true, None, &device)?;
     fit_stage2(&samples, options, out, resume)
 }
 
 /// Refuses to overwrite stage-2 weights in `out` unless asked to.
 fn check_fresh(out: &Path, overwrite: bool) -> Result<(), TaskError> {
-    let weights = WeightsPath::new(out, POSE_WEIGHTS).weights();
-    if weights.exists() && !overwrite {
-        return Err(TaskError::Usage(format!(
-            "{} exists: pass --overwrite to replace it, or choose another --out",
-            weights.display()
-        )));
-    }
-    Ok(())
+    crate::stage1_cmd::check_fresh(out, POSE_WEIGHTS, overwrite)
 }
 
 /// Trains ablation trial `trial` on the dataset at `data` into `out` (per category into
@@ -196,7 +200,7 @@ pub fn train_trial(
         check_fresh(dir, overwrite)?;
     }
     let device = clearbench_perception::stage1::compute_device();
-    let (_, samples) = read_pose_samples(data, stage1, trial.consistency, &device)?;
+    let (_, samples, _) = read_pose_samples(data, stage1, trial.consistency, None, &device)?;
     let mut runs = Vec::new();
     if trial.per_category {
         for (category, dir) in dirs.iter().enumerate() {
@@ -228,12 +232,7 @@ fn fit_stage2(
     out: &Path,
     resume: bool,
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
-    let progress = bar(
-        options.steps,
-        "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}",
-    );
-    let started = Instant::now();
-    let log_every = (!std::io::stderr().is_terminal()).then_some((options.steps / 20).max(1));
+    let progress = RunProgress::new(options.steps);
     let mut smoothed: Option<[f32; 4]> = None;
     let written = train_pose(samples, options, out, resume, &mut |r| {
         let now = [r.loss, r.terms.translation, r.terms.axis_z, r.terms.scale];
@@ -246,33 +245,28 @@ fn fit_stage2(
             s[2],
             100.0 * s[3]
         );
-        progress.set_message(message.clone());
-        progress.set_position(r.step as u64);
-        if log_every.is_some_and(|k| r.step % k == 0) {
-            eprintln!(
-                "step {}/{}  {message}  {:.0} s",
-                r.step,
-                r.steps,
-                started.elapsed().as_secs_f64()
-            );
-        }
+        progress.step(r.step, r.steps, message);
         std::ops::ControlFlow::Continue(())
     })?;
-    progress.finish_and_clear();
-    Ok((written, samples.len(), started.elapsed().as_secs_f64()))
+    Ok((written, samples.len(), progress.finish()))
 }
 
 /// The pose evaluation of the stage-2 weights in `weights` on the dataset at `data`: one
 /// shared model, or with `trial` that trial's (per category from `weights/CATEGORY/`, and
-/// its stage 1).
+/// its stage 1). With `segmentation` (weights folder), objects are cut out by predicted
+/// masks and those not found count as misses.
 pub fn eval_pose(
     data: &Path,
     weights: &Path,
     stage1: &Path,
     trial: Option<&Trial>,
+    segmentation: Option<&Path>,
     seed: u64,
 ) -> Result<(PoseEvaluation, DatasetInfo), TaskError> {
     let device = clearbench_perception::stage1::compute_device();
+    let segmenter = segmentation
+        .map(|dir| Segmenter::load(dir, &device))
+        .transpose()?;
     let models = match trial {
         Some(trial) => trial.weights_dirs(weights),
         None => vec![weights.to_path_buf()],
@@ -281,7 +275,8 @@ pub fn eval_pose(
     .map(|dir| load_stage2(dir, &device))
     .collect::<Result<Vec<_>, _>>()?;
     let consistency = trial.is_none_or(|t| t.consistency);
-    let (info, samples) = read_pose_samples(data, stage1, consistency, &device)?;
+    let (info, samples, missed) =
+        read_pose_samples(data, stage1, consistency, segmenter.as_ref(), &device)?;
     if info.split != "test" {
         eprintln!(
             "warning: {} is the {} split; the paper's tables are measured on the test split",
@@ -291,7 +286,7 @@ pub fn eval_pose(
     }
     let stage2_of = |category: usize| &models[category.min(models.len() - 1)];
     Ok((
-        evaluate_pose_per_category(&stage2_of, &samples, seed, &device)?,
+        evaluate_pose_per_category(&stage2_of, &samples, &missed, seed, &device)?,
         info,
     ))
 }

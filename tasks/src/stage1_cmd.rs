@@ -42,6 +42,57 @@ pub(crate) fn bar(len: usize, template: &str) -> ProgressBar {
     bar
 }
 
+/// Refuses to overwrite the weights `name` in `out` unless asked to.
+pub(crate) fn check_fresh(out: &Path, name: &str, overwrite: bool) -> Result<(), TaskError> {
+    let weights = clearbench_perception::WeightsPath::new(out, name).weights();
+    if weights.exists() && !overwrite {
+        return Err(TaskError::Usage(format!(
+            "{} exists: pass --overwrite to replace it, or choose another --out",
+            weights.display()
+        )));
+    }
+    Ok(())
+}
+
+/// A training run's progress: a bar, and where stderr is no terminal a log line every
+/// twentieth of the run.
+pub(crate) struct RunProgress {
+    bar: ProgressBar,
+    started: std::time::Instant,
+    log_every: Option<usize>,
+}
+
+impl RunProgress {
+    pub(crate) fn new(steps: usize) -> Self {
+        Self {
+            bar: bar(
+                steps,
+                "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}",
+            ),
+            started: std::time::Instant::now(),
+            log_every: (!std::io::stderr().is_terminal()).then_some((steps / 20).max(1)),
+        }
+    }
+
+    /// Shows step `step` of `steps` with `message`.
+    pub(crate) fn step(&self, step: usize, steps: usize, message: String) {
+        if self.log_every.is_some_and(|k| step.is_multiple_of(k)) {
+            eprintln!(
+                "step {step}/{steps}  {message}  {:.0} s",
+                self.started.elapsed().as_secs_f64()
+            );
+        }
+        self.bar.set_message(message);
+        self.bar.set_position(step as u64);
+    }
+
+    /// Clears the bar; returns the seconds the run took.
+    pub(crate) fn finish(self) -> f64 {
+        self.bar.finish_and_clear();
+        self.started.elapsed().as_secs_f64()
+    }
+}
+
 /// Refuses a run of no steps, empty batches or a learning rate that is not positive.
 pub(crate) fn check_run(steps: usize, batch: usize, learning_rate: f64) -> Result<(), TaskError> {
     if steps == 0 || batch == 0 {
