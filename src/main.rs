@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use clearbench_perception::CATEGORY_NAMES;
 use clearbench_perception::classifier::ClassifierTrainOptions;
 use clearbench_perception::pose_training::PoseTrainOptions;
 use clearbench_perception::segmentation_training::SegTrainOptions;
@@ -16,11 +17,11 @@ use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
     BenchOptions, BenchTask, EpisodeResult, Masks, PoseSource, RenderOptions, SimulateOptions,
-    TaskError, Trial, ViewTarget, bench, default_baseline_weights, default_fetch_urdf,
-    default_pose_weights, default_segmentation_weights, default_stage1_weights, demo_reach,
-    eval_depth, eval_pose, eval_segmentation, evaluation_json, evaluation_table, export_meshes,
-    merge_results, objects_table, parse_joint_values, parse_shard, pose_json, pose_table,
-    render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
+    TaskError, Trial, ViewTarget, bench, calibrate_silhouette, default_baseline_weights,
+    default_fetch_urdf, default_pose_weights, default_segmentation_weights, default_stage1_weights,
+    demo_reach, eval_depth, eval_pose, eval_segmentation, evaluation_json, evaluation_table,
+    export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, pose_json,
+    pose_table, render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
     segmentation_json, segmentation_table, simulate, train_classifier_cmd, train_segmentation_cmd,
     train_stage1, train_stage2, train_trial, urdf_report, write_frame,
 };
@@ -64,6 +65,9 @@ enum TrainArg {
     Segmentation,
     /// The segmentation's category head on each object's patch.
     Classifier,
+    /// Calibrate the silhouette refinement of the stage-2 weights in --out (each category's
+    /// base-to-rim radius ratio) on the training dataset; no network is trained.
+    Silhouette,
 }
 
 impl TrainArg {
@@ -73,7 +77,10 @@ impl TrainArg {
             TrainArg::Depth => Some(TrainTarget::Depth),
             TrainArg::Normals => Some(TrainTarget::Normals),
             TrainArg::Consistency => Some(TrainTarget::Consistency),
-            TrainArg::Pose | TrainArg::Segmentation | TrainArg::Classifier => None,
+            TrainArg::Pose
+            | TrainArg::Segmentation
+            | TrainArg::Classifier
+            | TrainArg::Silhouette => None,
         }
     }
 }
@@ -418,6 +425,11 @@ enum Command {
         /// assets/weights/segmentation).
         #[arg(long)]
         segmentation: Option<PathBuf>,
+        /// Refinement of the network's estimates: silhouette (width, height and centre fitted
+        /// to the mask's outline, where the weights are calibrated for it) or none (the
+        /// paper's pipeline).
+        #[arg(long, default_value = "silhouette")]
+        refine: String,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -727,6 +739,21 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 }
                 return Ok(());
             }
+            if let TrainArg::Silhouette = target {
+                let stage1 = stage1.unwrap_or_else(default_stage1_weights);
+                let (ratios, errors, objects) = calibrate_silhouette(&data, &stage1, &out)?;
+                println!(
+                    "calibrated the silhouette refinement of {} on {objects} objects:",
+                    out.display()
+                );
+                for ((name, ratio), error) in CATEGORY_NAMES.iter().zip(&ratios).zip(&errors) {
+                    println!(
+                        "  {name:<10} base-to-rim ratio {ratio:.2}, median size error {:.1} % (width + height)",
+                        100.0 * error
+                    );
+                }
+                return Ok(());
+            }
             if let TrainArg::Segmentation = target {
                 let options = SegTrainOptions {
                     steps,
@@ -825,10 +852,20 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             stage1,
             masks,
             segmentation,
+            refine,
             json,
             seed,
         } => {
             let masks: Masks = masks.parse()?;
+            let refine = match refine.as_str() {
+                "silhouette" => true,
+                "none" => false,
+                other => {
+                    return Err(TaskError::Usage(format!(
+                        "--refine {other}: expected silhouette or none"
+                    )));
+                }
+            };
             let trial = Trial::from_method(&method).transpose()?;
             let default_weights = match (method.as_str(), &trial) {
                 ("transnet", _) => default_pose_weights(),
@@ -850,6 +887,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 &stage1,
                 trial.as_ref(),
                 segmentation.as_deref(),
+                refine,
                 seed,
             )?;
             if json {

@@ -304,6 +304,8 @@ fn bad_stage2_input_names_the_file_or_flag() {
     assert_one_line_error(&["eval-pose", "--weights", &missing], "pose.json");
     assert_one_line_error(&["eval-pose", "--method", "trial-9"], "--method trial-9");
     assert_one_line_error(&["eval-pose", "--masks", "drawn"], "--masks drawn");
+    assert_one_line_error(&["eval-pose", "--refine", "icp"], "--refine icp");
+    assert_one_line_error(&["train", "silhouette", "--out", &missing], "pose.json");
     assert_one_line_error(&["train", "pose", "--method", "nope"], "--method nope");
     assert_one_line_error(&["train", "pose", "--trial", "9"], "--trial 9");
     assert_one_line_error(&["eval-pose", "--method", "trial-x"], "--method trial-x");

@@ -1,7 +1,8 @@
 //! TransNet's stage 2 trains and runs: on a tiny rendered dataset its loss falls, its weights
 //! round-trip through the files bit for bit, and images without a usable object (none at all,
 //! an empty mask, a mask of 3 pixels) give a reason per object instead of an estimate or a
-//! panic.
+//! panic. The silhouette refinement recovers sizes from the renderer's masks, and its
+//! calibration is written into the weights' config.
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -11,15 +12,17 @@ use clearbench_perception::WeightsPath;
 use clearbench_perception::dataset::{DatasetInfo, RgbdImage};
 use clearbench_perception::point_cloud::GeneralizedPointCloud;
 use clearbench_perception::pose_training::{
-    POSE_WEIGHTS, PoseSample, PoseTrainOptions, load_pose_samples, load_stage2, scale_priors,
-    train_pose,
+    POSE_WEIGHTS, PoseSample, PoseTrainOptions, calibrate_stage2, load_pose_samples, load_stage2,
+    scale_priors, train_pose,
 };
+use clearbench_perception::silhouette::refine;
 use clearbench_perception::stage1::load_consistency;
-use clearbench_perception::stage2::{PoseNetConfig, Stage2};
+use clearbench_perception::stage2::{PoseEstimate, PoseNetConfig, Stage2};
 use clearbench_perception::transnet::TransNet;
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{DatasetOptions, generate_dataset};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -160,6 +163,60 @@ fn weights_round_trip_and_bad_images_give_reasons() -> TestResult {
             .ok_or(name)?;
         assert!(reason.contains("mask"), "{name}: {reason}");
     }
+    std::fs::remove_dir_all(&data).ok();
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+#[test]
+fn the_silhouette_recovers_sizes_and_its_calibration_is_written() -> TestResult {
+    let (data, out) = (temp("pose-silhouette-data"), temp("pose-silhouette-out"));
+    dataset(&data, 6)?;
+    let device = Device::default();
+    let samples = samples(&data, &device, 6)?;
+    let priors = scale_priors(&samples);
+    // From the true pose and the category's mean size, the fit moves the size towards the truth.
+    let error = |size: &Vector3<f64>, s: &PoseSample| {
+        (size.x / s.size_m[0] - 1.0).abs() + (size.z / s.size_m[2] - 1.0).abs()
+    };
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for s in &samples {
+        let start = PoseEstimate {
+            category: s.category,
+            camera_from_object: s.camera_from_object,
+            size_m: Vector3::from(priors[s.category].map(f64::from)),
+            confidence: [1.0, 1.0],
+        };
+        let fitted = refine(&start, &s.input.silhouette, 0.8).unwrap_or_else(|| start.clone());
+        before.push(error(&start.size_m, s));
+        after.push(error(&fitted.size_m, s));
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (before, after) = (median(before), median(after));
+    assert!(after < 0.6 * before, "median size error {before} → {after}");
+
+    // Calibrating a copy of the shipped weights writes one ratio per category into their
+    // config, which loads.
+    std::fs::create_dir_all(&out)?;
+    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/weights/stage2");
+    for file in ["pose.json", "pose.bpk"] {
+        std::fs::copy(shipped.join(file), out.join(file))?;
+    }
+    let (ratios, errors) = calibrate_stage2(&out, &samples)?;
+    assert_eq!(ratios.len(), 3);
+    assert!(ratios.iter().all(|r| (0.3..=1.0).contains(r)), "{ratios:?}");
+    assert!(errors.iter().filter(|e| e.is_finite()).all(|e| *e < before));
+    let loaded = load_stage2(&out, &device)?;
+    assert_eq!(loaded.config.silhouette_base_ratio, Some(ratios));
+    // A missing config is named.
+    let missing = calibrate_stage2(&data.join("nothing"), &samples)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(missing.contains("pose.json"), "{missing}");
     std::fs::remove_dir_all(&data).ok();
     std::fs::remove_dir_all(&out).ok();
     Ok(())

@@ -29,6 +29,7 @@ fn patch() -> Patch {
         mask: vec![0.0; plane],
         depth_gt: vec![0.8; plane],
         normal: vec![0.0; 3 * plane],
+        silhouette: Default::default(),
     };
     for i in 0..s {
         for j in 0..s {

@@ -38,6 +38,7 @@ pub mod pose_geometry;
 pub mod pose_training;
 pub mod segmentation;
 pub mod segmentation_training;
+pub mod silhouette;
 pub mod stage1;
 pub mod stage2;
 pub mod training;

@@ -13,6 +13,7 @@
 //! (about 60 × 100 px in a 640 × 480 L515 frame) is seen at a third of its resolution, which
 //! still leaves some 500 object pixels per patch for the generalized point cloud.
 
+use crate::silhouette::Silhouette;
 use crate::{PerceptionError, RgbdImage};
 
 /// Default patch side, px.
@@ -107,6 +108,8 @@ pub struct Patch {
     pub depth_gt: Vec<f32>,
     /// True normal in the camera frame, 3 planes.
     pub normal: Vec<f32>,
+    /// The object's outline at the image's full resolution, within the patch's box.
+    pub silhouette: Silhouette,
 }
 
 impl Patch {
@@ -142,6 +145,7 @@ impl Patch {
             mask: vec![0.0; plane],
             depth_gt: vec![0.0; plane],
             normal: vec![0.0; 3 * plane],
+            silhouette: Silhouette::default(),
         };
         let mut inside = 0;
         for i in 0..size {
@@ -170,6 +174,16 @@ impl Patch {
                 "object {object_id}: empty mask in the patch {patch_box:?}"
             )));
         }
+        let lo = |x: f64| x.floor().max(0.0) as usize;
+        let hi = |x: f64| x.ceil().max(0.0) as usize;
+        let region = [
+            lo(patch_box.u0),
+            lo(patch_box.v0),
+            hi(patch_box.u0 + patch_box.side),
+            hi(patch_box.v0 + patch_box.side),
+        ];
+        patch.silhouette =
+            Silhouette::of_mask(&image.instance, w, object_id, region, &image.meta.k);
         Ok(patch)
     }
 

@@ -134,6 +134,7 @@ mod tests {
             base_depth_m: vec![1.0; plane],
             rays,
             mask: (0..plane).map(|p| f32::from(p < masked)).collect(),
+            silhouette: Default::default(),
         }
     }
 

@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::path::Path;
 
+use burn::config::Config;
 use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
 use nalgebra::{Isometry3, Vector3};
@@ -25,6 +26,7 @@ use crate::patch::Patch;
 use crate::point_cloud::GeneralizedPointCloud;
 use crate::pose_geometry::{OrientedBox, iou_3d, iou_3d_symmetric, rotation_error_deg};
 use crate::segmentation::{Segmentation, Segmenter, match_to_truth, predicted_image};
+use crate::silhouette::{calibrate, refine_with};
 use crate::stage1::{PatchEstimate, Stage1, Stage1Input, WeightsPath, to_vec};
 use crate::stage2::{
     CATEGORIES, CloudInput, Embedding, PoseEstimate, PoseInput, PoseNetConfig, PoseOutput,
@@ -449,10 +451,12 @@ pub fn train_pose(
     let device = crate::stage1::compute_device().autodiff();
     device.seed(options.seed);
     let priors = scale_priors(samples);
+    let (ratios, _) = calibrate(samples, &priors);
     let config = PoseNetConfig {
         points: options.points,
         embedding: options.embedding,
         input: options.input,
+        silhouette_base_ratio: Some(ratios),
         ..PoseNetConfig::new(priors)
     };
     let checkpoint = Checkpoint {
@@ -506,6 +510,37 @@ pub fn train_pose(
     write_options(&out.join(format!("{POSE_WEIGHTS}.train.json")), options)?;
     checkpoint.remove()?;
     Ok(Some(weights))
+}
+
+/// Calibrates the silhouette refinement of the stage-2 weights in `dir` on `samples` (training
+/// views) with [`calibrate`] and the weights' own `s_prior`, and rewrites their config (through
+/// a temporary file; the weights file is not touched). Returns the ratios and their median
+/// size errors per category.
+pub fn calibrate_stage2(
+    dir: &Path,
+    samples: &[PoseSample],
+) -> Result<(Vec<f32>, Vec<f64>), PerceptionError> {
+    let weights = WeightsPath::new(dir, POSE_WEIGHTS);
+    let path = weights.config();
+    if !path.is_file() {
+        return Err(PerceptionError::Io {
+            path,
+            source: std::io::ErrorKind::NotFound.into(),
+        });
+    }
+    let mut config = PoseNetConfig::load(&path).map_err(|e| PerceptionError::Format {
+        path: path.clone(),
+        reason: format!("not a stage-2 config: {e}"),
+    })?;
+    let (ratios, errors) = calibrate(samples, &config.scale_prior_m);
+    config.silhouette_base_ratio = Some(ratios.clone());
+    let tmp = path.with_extension("partial");
+    config.save(&tmp).map_err(|source| PerceptionError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    crate::stage1::rename(&tmp, &path)?;
+    Ok((ratios, errors))
 }
 
 /// Stage-2 weights in `dir` (`pose.{json,bpk}`), for inference.
@@ -613,24 +648,28 @@ pub struct PoseEvaluation {
     pub median_rotation_deg: f64,
 }
 
-/// Scores `stage2` on `samples` (one seeded point sample per object).
+/// Scores `stage2` on `samples` (one seeded point sample per object), its estimates refined
+/// by their silhouettes where its config is calibrated for it.
 pub fn evaluate_pose(
     stage2: &Stage2,
     samples: &[PoseSample],
     seed: u64,
     device: &Device,
 ) -> Result<PoseEvaluation, PerceptionError> {
-    evaluate_pose_per_category(&|_| stage2, samples, &[0; CATEGORIES], seed, device)
+    evaluate_pose_per_category(&|_| stage2, samples, &[0; CATEGORIES], true, seed, device)
 }
 
 /// [`evaluate_pose`] with one model per category: `stage2_of(category)` estimates the
 /// objects seen as that category (the paper's ablation trial 6). The models share their
 /// point count. `missed[c]` true objects of category `c` without a sample (not found by the
-/// segmentation) count as objects without an estimate.
+/// segmentation) count as objects without an estimate. With `refine`, the estimates are
+/// refined by their silhouettes ([`crate::silhouette::refine_with`]) where the model's config
+/// is calibrated for it.
 pub fn evaluate_pose_per_category<'a>(
     stage2_of: &dyn Fn(usize) -> &'a Stage2,
     samples: &[PoseSample],
     missed: &[usize; CATEGORIES],
+    refine: bool,
     seed: u64,
     device: &Device,
 ) -> Result<PoseEvaluation, PerceptionError> {
@@ -657,11 +696,17 @@ pub fn evaluate_pose_per_category<'a>(
                 continue;
             }
             let refs: Vec<&GeneralizedPointCloud> = of.iter().map(|&i| &clouds[i]).collect();
-            let estimates =
-                stage2_of(category).estimate(&refs, &vec![category; of.len()], device)?;
+            let model = stage2_of(category);
+            let estimates = model.estimate(&refs, &vec![category; of.len()], device)?;
             for (&i, estimate) in of.iter().zip(estimates) {
                 if let Ok(e) = estimate {
-                    chunk_errors[index[i]] = Some(pose_error(&e, &chunk[index[i]]));
+                    let sample = &chunk[index[i]];
+                    let e = if refine {
+                        refine_with(&model.config, e, &sample.input.silhouette)
+                    } else {
+                        e
+                    };
+                    chunk_errors[index[i]] = Some(pose_error(&e, sample));
                 }
             }
         }

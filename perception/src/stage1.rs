@@ -21,6 +21,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use crate::PerceptionError;
 use crate::nets::{DepthNet, DepthNetConfig, NormalNet, NormalNetConfig};
 use crate::patch::Patch;
+use crate::silhouette::Silhouette;
 
 /// The device stage 1 trains and runs on: the first enabled backend, GPUs before the CPU (see
 /// the crate's `cuda` and `wgpu` features), unless the `BURN_DEVICE` variable names one. On a
@@ -55,6 +56,8 @@ pub struct Stage1Input {
     pub rays: Vec<f32>,
     /// Object mask, 1 plane.
     pub mask: Vec<f32>,
+    /// The object's outline at full resolution.
+    pub silhouette: Silhouette,
 }
 
 /// Quantile of the valid sensor depths of a patch taken as its reference depth `z₀`.
@@ -131,6 +134,7 @@ impl Stage1Input {
             base_depth_m,
             rays,
             mask: patch.mask.clone(),
+            silhouette: patch.silhouette.clone(),
         })
     }
 
@@ -145,6 +149,7 @@ impl Stage1Input {
             base_depth_m: flip(&self.base_depth_m, None),
             rays: flip(&self.rays, Some(0)),
             mask: flip(&self.mask, None),
+            silhouette: self.silhouette.mirrored(),
         }
     }
 }
@@ -515,6 +520,7 @@ mod tests {
             mask: (0..plane).map(|p| f32::from(inside(p))).collect(),
             depth_gt: vec![0.75; plane],
             normal: vec![0.0; 3 * plane],
+            silhouette: Default::default(),
         }
     }
 

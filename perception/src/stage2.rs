@@ -116,6 +116,11 @@ pub struct PoseNetConfig {
     pub hidden: usize,
     /// Mean 3D scale of each category's training instances, m (`s_prior`).
     pub scale_prior_m: Vec<[f32; 3]>,
+    /// Per category, the base-to-rim radius ratio of the silhouette refinement's model
+    /// ([`crate::silhouette`]), calibrated on the training split. `None` (also when a config
+    /// file has no such field): the estimates are not refined, as in the paper's pipeline.
+    #[config(default = "None")]
+    pub silhouette_base_ratio: Option<Vec<f32>>,
 }
 
 /// Two linear layers with a ReLU between them, applied to every point.

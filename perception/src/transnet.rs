@@ -1,6 +1,9 @@
 //! TransNet on one RGB-D image: each masked object's patch through stage 1, its generalized
 //! point cloud through stage 2.
 //!
+//! Each estimate is refined by the object's silhouette where stage 2's config is calibrated for
+//! it ([`crate::silhouette`]).
+//!
 //! Objects come from the image's annotations (ids, categories and 2D boxes, with the masks in
 //! `instance`): the ground-truth masks of the paper's pose tables. An object that cannot be
 //! estimated (an empty mask, too few pixels, no valid depth near it) gets its reason instead
@@ -17,6 +20,7 @@ use crate::dataset::RgbdImage;
 use crate::patch::Patch;
 use crate::point_cloud::GeneralizedPointCloud;
 use crate::pose_training::load_stage2;
+use crate::silhouette::refine_with;
 use crate::stage1::{Stage1, Stage1Input, load_consistency};
 use crate::stage2::{PoseEstimate, Stage2};
 
@@ -96,7 +100,11 @@ impl TransNet {
         let categories: Vec<usize> = clouds.iter().map(|c| c.2).collect();
         let poses = self.stage2.estimate(&refs, &categories, device)?;
         for ((slot, _, _), pose) in clouds.iter().zip(poses) {
-            results[*slot].estimate = pose;
+            let silhouette = &ready.iter().find(|r| r.0 == *slot).map(|r| &r.1.silhouette);
+            results[*slot].estimate = pose.map(|e| match silhouette {
+                Some(s) => refine_with(&self.stage2.config, e, s),
+                None => e,
+            });
         }
         Ok(results)
     }

@@ -53,7 +53,8 @@ pub use episode::{
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};
 pub use pose_cmd::{
-    TRIALS, Trial, eval_pose, pose_json, pose_table, read_pose_samples, train_stage2, train_trial,
+    TRIALS, Trial, calibrate_silhouette, eval_pose, pose_json, pose_table, read_pose_samples,
+    train_stage2, train_trial,
 };
 pub use render_cmd::{
     HEAD_TILT_RAD, RenderOptions, frame_meta, instance_colour, render_scene, write_frame,

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use clearbench_perception::pose_training::{
-    POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions,
+    POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions, calibrate_stage2,
     evaluate_pose_per_category, load_pose_samples, load_predicted_pose_samples, load_stage2,
     train_pose,
 };
@@ -160,6 +160,29 @@ pub fn read_pose_samples(
     Ok((info, samples, missed))
 }
 
+/// Calibrates the silhouette refinement of the stage-2 weights in `weights` on the training
+/// dataset at `data` (stage 1 from `stage1`), rewriting their config. Returns the ratios, their
+/// median size errors per category, and the objects read.
+pub fn calibrate_silhouette(
+    data: &Path,
+    stage1: &Path,
+    weights: &Path,
+) -> Result<(Vec<f32>, Vec<f64>, usize), TaskError> {
+    let device = clearbench_perception::stage1::compute_device();
+    // The weights must load before the dataset is read.
+    load_stage2(weights, &device)?;
+    let (info, samples, _) = read_pose_samples(data, stage1, true, None, &device)?;
+    if info.split != "train" {
+        eprintln!(
+            "warning: {} is the {} split; calibrate on training instances",
+            data.display(),
+            info.split
+        );
+    }
+    let (ratios, errors) = calibrate_stage2(weights, &samples)?;
+    Ok((ratios, errors, samples.len()))
+}
+
 /// Trains stage 2 on the dataset at `data` into `out`, with a progress display. Returns the
 /// weights (or `None` when stopped), the objects trained on and the seconds taken.
 pub fn train_stage2(
@@ -254,13 +277,19 @@ fn fit_stage2(
 /// The pose evaluation of the stage-2 weights in `weights` on the dataset at `data`: one
 /// shared model, or with `trial` that trial's (per category from `weights/CATEGORY/`, and
 /// its stage 1). With `segmentation` (weights folder), objects are cut out by predicted
-/// masks and those not found count as misses.
+/// masks and those not found count as misses. With `refine`, estimates are refined by their
+/// silhouettes where the weights are calibrated for it.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the evaluation's independent choices"
+)]
 pub fn eval_pose(
     data: &Path,
     weights: &Path,
     stage1: &Path,
     trial: Option<&Trial>,
     segmentation: Option<&Path>,
+    refine: bool,
     seed: u64,
 ) -> Result<(PoseEvaluation, DatasetInfo), TaskError> {
     let device = clearbench_perception::stage1::compute_device();
@@ -286,7 +315,7 @@ pub fn eval_pose(
     }
     let stage2_of = |category: usize| &models[category.min(models.len() - 1)];
     Ok((
-        evaluate_pose_per_category(&stage2_of, &samples, &missed, seed, &device)?,
+        evaluate_pose_per_category(&stage2_of, &samples, &missed, refine, seed, &device)?,
         info,
     ))
 }

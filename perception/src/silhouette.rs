@@ -1,0 +1,532 @@
+//! Silhouette refinement of stage 2's scale: clearbench's step past the paper.
+//!
+//! Stage 2 learns the scale residual from a handful of training instances per category and
+//! on novel instances stays near the category's mean (a median 15–20 % off on the test split).
+//! The object's outline in the image measures its size directly, given the distance: an
+//! axis-symmetric object of width `w` and height `h` whose frame is `camera_from_object`
+//! (its centre, z along the axis) lies inside the cylinder of that size, and its silhouette
+//! reaches the cylinder's outline at the top, bottom and widest rim. The fit moves the width,
+//! the height and the centre across the line of sight (not along it: the outline cannot tell
+//! size from distance) until the cylinder's outline meets the mask's at its four extremes:
+//! along the image of the axis and across it.
+//!
+//! An extreme the mask reaches at a pixel next to the image border or to another object may
+//! be cut short there; it is left out, and weak priors on the network's estimate keep the fit
+//! determined. The mask is read at full resolution (boundary pixels only), not in the patch.
+
+use nalgebra::{Isometry3, Matrix4, Point3, Translation3, Vector2, Vector3, Vector4};
+
+use crate::pose_training::PoseSample;
+use crate::stage2::{PoseEstimate, PoseNetConfig, SYMMETRIC};
+
+/// Points per rim circle of the model cylinder.
+const RIM_POINTS: usize = 48;
+
+/// Spread of the prior on the network's width and height, relative.
+const SIZE_PRIOR_REL: f64 = 0.3;
+
+/// Spread of the prior on the network's centre across the line of sight, m.
+const SHIFT_PRIOR_M: f64 = 0.02;
+
+/// How far past its outermost pixel centre the outline is taken to reach, in half pixels:
+/// a quarter pixel, the value of 0, 0.5 and 1 that recovered the training split's sizes best
+/// (median width and height errors 5.1 %, 4.6 % and 4.7 %, averaged over the categories).
+const EDGE_PAD: f64 = 0.5;
+
+/// Gauss–Newton iterations.
+const ITERATIONS: usize = 8;
+
+/// The most a fit may change the width or the height, relative to the network's: beyond it
+/// the outline is taken to be wrong (a bad mask) and the network's estimate is kept.
+const MAX_CHANGE_REL: f64 = 0.5;
+
+/// The outline of one object's mask at full resolution.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Silhouette {
+    /// Normalised image coordinates (`K⁻¹p`, x and y) of the centres of the mask's boundary
+    /// pixels: those with a 4-neighbour outside the mask.
+    pub boundary: Vec<[f32; 2]>,
+    /// Per boundary pixel: whether a neighbour lies outside the image or on another object,
+    /// so that the object may go on unseen there.
+    pub cut: Vec<bool>,
+    /// Half a pixel in normalised coordinates, x and y.
+    pub half_pixel: [f32; 2],
+}
+
+impl Silhouette {
+    /// The outline of object `id` in the `width`-wide `instance` mask, searched within the
+    /// pixel rectangle `[u0, u1) × [v0, v1)`, with intrinsics `k`.
+    pub fn of_mask(
+        instance: &[u8],
+        width: usize,
+        id: u8,
+        region: [usize; 4],
+        k: &[[f64; 3]; 3],
+    ) -> Self {
+        let height = instance.len() / width.max(1);
+        let [u0, v0, u1, v1] = region;
+        let (u1, v1) = (u1.min(width), v1.min(height));
+        let (fx, s, cx, fy, cy) = (k[0][0], k[0][1], k[0][2], k[1][1], k[1][2]);
+        let mut out = Self {
+            half_pixel: [(0.5 / fx) as f32, (0.5 / fy) as f32],
+            ..Self::default()
+        };
+        let at = |u: isize, v: isize| -> Option<u8> {
+            (u >= 0 && v >= 0 && (u as usize) < width && (v as usize) < height)
+                .then(|| instance[v as usize * width + u as usize])
+        };
+        for v in v0..v1 {
+            for u in u0..u1 {
+                if instance[v * width + u] != id {
+                    continue;
+                }
+                let (ui, vi) = (u as isize, v as isize);
+                let neighbours = [(ui - 1, vi), (ui + 1, vi), (ui, vi - 1), (ui, vi + 1)];
+                let mut boundary = false;
+                let mut cut = false;
+                for (nu, nv) in neighbours {
+                    match at(nu, nv) {
+                        Some(n) if n == id => {}
+                        Some(0) => boundary = true,
+                        _ => {
+                            boundary = true;
+                            cut = true;
+                        }
+                    }
+                }
+                if boundary {
+                    let y = (v as f64 + 0.5 - cy) / fy;
+                    let x = (u as f64 + 0.5 - cx - s * y) / fx;
+                    out.boundary.push([x as f32, y as f32]);
+                    out.cut.push(cut);
+                }
+            }
+        }
+        out
+    }
+
+    /// The outline seen in a camera mirrored left to right (x negated).
+    pub fn mirrored(&self) -> Self {
+        Self {
+            boundary: self.boundary.iter().map(|&[x, y]| [-x, y]).collect(),
+            ..self.clone()
+        }
+    }
+
+    /// How far the mask reaches in direction `u` of the normalised image plane (pixel
+    /// extents included), and whether it is cut there.
+    fn support(&self, u: Vector2<f64>) -> Option<(f64, bool)> {
+        let [hx, hy] = self.half_pixel.map(f64::from);
+        let pad = EDGE_PAD * (hx * u.x.abs() + hy * u.y.abs());
+        let reach = |q: &[f32; 2]| u.x * q[0] as f64 + u.y * q[1] as f64 + pad;
+        let best = self
+            .boundary
+            .iter()
+            .map(reach)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if !best.is_finite() {
+            return None;
+        }
+        // Cut if any pixel within a pixel of the extreme is.
+        let pixel = 2.0 * hx.max(hy);
+        let cut = self
+            .boundary
+            .iter()
+            .zip(&self.cut)
+            .any(|(q, &c)| c && reach(q) >= best - pixel);
+        Some((best, cut))
+    }
+}
+
+/// The refinement's parameters: radius, height, and the centre's shift along two directions
+/// across the line of sight.
+type Params = Vector4<f64>;
+
+/// The model cylinder: the object's frame and the directions the centre shifts along.
+struct Cylinder {
+    centre: Point3<f64>,
+    base_ratio: f64,
+    axis: Vector3<f64>,
+    across: [Vector3<f64>; 2],
+    rim: [Vector3<f64>; 2],
+}
+
+impl Cylinder {
+    /// How far the cylinder's outline reaches in direction `u` of the image plane at `p`.
+    fn support(&self, p: &Params, u: Vector2<f64>) -> f64 {
+        let centre = self.centre.coords + self.across[0] * p[2] + self.across[1] * p[3];
+        let mut best = f64::NEG_INFINITY;
+        for (end, radius) in [(-0.5, self.base_ratio * p[0]), (0.5, p[0])] {
+            let c = centre + self.axis * (end * p[1]);
+            for k in 0..RIM_POINTS {
+                let phi = k as f64 * std::f64::consts::TAU / RIM_POINTS as f64;
+                let q = c + (self.rim[0] * phi.cos() + self.rim[1] * phi.sin()) * radius;
+                if q.z > 1e-6 {
+                    best = best.max(u.x * q.x / q.z + u.y * q.y / q.z);
+                }
+            }
+        }
+        best
+    }
+}
+
+/// `estimate` with its width, height and centre across the line of sight fitted to
+/// `silhouette`. `None` when the fit cannot be made: a category that is not axis-symmetric, an
+/// outline without an uncut extreme, an object behind the camera, or a fit that changes the
+/// size by more than [`MAX_CHANGE_REL`].
+pub fn refine(
+    estimate: &PoseEstimate,
+    silhouette: &Silhouette,
+    base_ratio: f64,
+) -> Option<PoseEstimate> {
+    if !SYMMETRIC.get(estimate.category).copied().unwrap_or(false) {
+        return None;
+    }
+    let pose = &estimate.camera_from_object;
+    let centre = Point3::from(pose.translation.vector);
+    if centre.z <= 1e-3 {
+        return None;
+    }
+    let axis = pose.rotation * Vector3::z();
+    let rim = [pose.rotation * Vector3::x(), pose.rotation * Vector3::y()];
+    let sight = centre.coords.normalize();
+    let side = (Vector3::x() - sight * sight.x).normalize();
+    let cylinder = Cylinder {
+        centre,
+        base_ratio,
+        axis,
+        across: [side, sight.cross(&side)],
+        rim,
+    };
+    let (r0, h0) = (
+        0.5 * estimate.size_m.x.max(estimate.size_m.y),
+        estimate.size_m.z,
+    );
+    let start = Params::new(r0, h0, 0.0, 0.0);
+    // The image of the axis, else (seen end on) the image's y.
+    let project = |q: Vector3<f64>| Vector2::new(q.x / q.z, q.y / q.z);
+    let along =
+        project(centre.coords + axis * (0.5 * h0)) - project(centre.coords - axis * (0.5 * h0));
+    let d = along.try_normalize(1e-9).unwrap_or_else(Vector2::y);
+    let n = Vector2::new(-d.y, d.x);
+    let targets: Vec<(Vector2<f64>, f64)> = [d, -d, n, -n]
+        .into_iter()
+        .filter_map(|u| match silhouette.support(u)? {
+            (reach, false) => Some((u, reach)),
+            (_, true) => None,
+        })
+        .collect();
+    if targets.is_empty() {
+        return None;
+    }
+    let pixel = 2.0 * f64::from(silhouette.half_pixel[0].max(silhouette.half_pixel[1]));
+    let spread = Vector4::new(
+        SIZE_PRIOR_REL * r0,
+        SIZE_PRIOR_REL * h0,
+        SHIFT_PRIOR_M,
+        SHIFT_PRIOR_M,
+    );
+    let residuals = |p: &Params| -> Vec<f64> {
+        let mut r: Vec<f64> = targets
+            .iter()
+            .map(|(u, reach)| (cylinder.support(p, *u) - reach) / pixel)
+            .collect();
+        r.extend((0..4).map(|i| (p[i] - start[i]) / spread[i]));
+        r
+    };
+    let mut p = start;
+    for _ in 0..ITERATIONS {
+        let r = residuals(&p);
+        let mut jtj = Matrix4::<f64>::zeros();
+        let mut jtr = Vector4::<f64>::zeros();
+        let columns: Vec<Vec<f64>> = (0..4)
+            .map(|i| {
+                let step = 1e-5;
+                let (mut hi, mut lo) = (p, p);
+                hi[i] += step;
+                lo[i] -= step;
+                residuals(&hi)
+                    .iter()
+                    .zip(residuals(&lo))
+                    .map(|(a, b)| (a - b) / (2.0 * step))
+                    .collect()
+            })
+            .collect();
+        for i in 0..4 {
+            for j in 0..4 {
+                jtj[(i, j)] = columns[i].iter().zip(&columns[j]).map(|(a, b)| a * b).sum();
+            }
+            jtr[i] = columns[i].iter().zip(&r).map(|(a, b)| a * b).sum();
+        }
+        let step = jtj.lu().solve(&(-jtr))?;
+        p += step;
+        p[0] = p[0].max(1e-3);
+        p[1] = p[1].max(1e-3);
+        if step.norm() < 1e-7 {
+            break;
+        }
+    }
+    let change = ((p[0] / r0 - 1.0).abs()).max((p[1] / h0 - 1.0).abs());
+    if !(change <= MAX_CHANGE_REL && p.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    let centre = centre.coords + cylinder.across[0] * p[2] + cylinder.across[1] * p[3];
+    Some(PoseEstimate {
+        camera_from_object: Isometry3::from_parts(Translation3::from(centre), pose.rotation),
+        size_m: Vector3::new(2.0 * p[0], 2.0 * p[0], p[1]),
+        ..estimate.clone()
+    })
+}
+
+/// `estimate` refined by [`refine`] with `config`'s calibrated ratio for its category, or
+/// left as it is where the config has none or the fit cannot be made.
+pub fn refine_with(
+    config: &PoseNetConfig,
+    estimate: PoseEstimate,
+    silhouette: &Silhouette,
+) -> PoseEstimate {
+    let ratios = config.silhouette_base_ratio.as_deref().unwrap_or_default();
+    match ratios.get(estimate.category) {
+        Some(&ratio) => refine(&estimate, silhouette, f64::from(ratio)).unwrap_or(estimate),
+        None => estimate,
+    }
+}
+
+/// The base-to-rim ratios [`calibrate`] tries.
+pub const CALIBRATION_RATIOS: [f64; 15] = [
+    0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0,
+];
+
+/// Samples per category [`calibrate`] reads at most (the first ones).
+pub const CALIBRATION_SAMPLES: usize = 1500;
+
+/// Per category, the ratio of [`CALIBRATION_RATIOS`] whose refinement best recovers the true
+/// size of `samples` (training views) from their true pose and the category's mean size
+/// `priors`: the least median of the width's and the height's relative errors, summed. A
+/// category without samples gets 1 (a cylinder). Returns the ratios and their median errors.
+pub fn calibrate(samples: &[PoseSample], priors: &[[f32; 3]]) -> (Vec<f32>, Vec<f64>) {
+    let mut ratios = Vec::new();
+    let mut errors = Vec::new();
+    for (category, prior) in priors.iter().enumerate() {
+        let of: Vec<&PoseSample> = samples
+            .iter()
+            .filter(|s| s.category == category)
+            .take(CALIBRATION_SAMPLES)
+            .collect();
+        if of.is_empty() {
+            ratios.push(1.0);
+            errors.push(f64::NAN);
+            continue;
+        }
+        let scored = CALIBRATION_RATIOS.map(|ratio| {
+            let mut e: Vec<f64> = of
+                .iter()
+                .map(|s| {
+                    let start = PoseEstimate {
+                        category,
+                        camera_from_object: s.camera_from_object,
+                        size_m: Vector3::from(prior.map(f64::from)),
+                        confidence: [1.0, 1.0],
+                    };
+                    let fitted = refine(&start, &s.input.silhouette, ratio).unwrap_or(start);
+                    (fitted.size_m.x / s.size_m[0] - 1.0).abs()
+                        + (fitted.size_m.z / s.size_m[2] - 1.0).abs()
+                })
+                .collect();
+            let k = e.len() / 2;
+            let (_, median, _) = e.select_nth_unstable_by(k, f64::total_cmp);
+            (ratio, *median)
+        });
+        let (ratio, error) = scored
+            .into_iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((1.0, f64::NAN));
+        ratios.push(ratio as f32);
+        errors.push(error);
+    }
+    (ratios, errors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, UnitQuaternion};
+
+    const K: [[f64; 3]; 3] = [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]];
+    const W: usize = 640;
+    const H: usize = 480;
+
+    /// An upright frustum (radius `r` at the top, `ratio × r` at the bottom, height `h`) 1 m
+    /// in front of a camera looking 40° down at it.
+    fn frustum_pose() -> Isometry3<f64> {
+        // The object's z is the world's up; the camera looks down by 40°.
+        let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), -(90.0f64 - 40.0).to_radians());
+        Isometry3::from_parts(
+            Translation3::new(0.03, 0.02, 1.0),
+            UnitQuaternion::from_rotation_matrix(&tilt),
+        )
+    }
+
+    /// Convex hull of `points`, counter-clockwise (Andrew's monotone chain).
+    fn hull(mut points: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+        points.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+        let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+        };
+        let mut out: Vec<[f64; 2]> = Vec::new();
+        for pass in 0..2 {
+            let start = out.len();
+            let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+                Box::new(points.iter())
+            } else {
+                Box::new(points.iter().rev())
+            };
+            for &p in iter {
+                while out.len() >= start + 2
+                    && cross(out[out.len() - 2], out[out.len() - 1], p) <= 0.0
+                {
+                    out.pop();
+                }
+                out.push(p);
+            }
+            out.pop();
+        }
+        out
+    }
+
+    /// The instance mask (id 1) of the frustum at `pose`: the hull of its rims' images.
+    fn frustum_mask(pose: &Isometry3<f64>, r: f64, h: f64, ratio: f64) -> Vec<u8> {
+        let mut image_points = Vec::new();
+        for (end, radius) in [(-0.5, ratio * r), (0.5, r)] {
+            for k in 0..360 {
+                let phi = (k as f64).to_radians();
+                let q = pose * Point3::new(radius * phi.cos(), radius * phi.sin(), end * h);
+                image_points.push([K[0][0] * q.x / q.z + K[0][2], K[1][1] * q.y / q.z + K[1][2]]);
+            }
+        }
+        let poly = hull(image_points);
+        let inside = |u: f64, v: f64| {
+            (0..poly.len()).all(|i| {
+                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                (b[0] - a[0]) * (v - a[1]) - (b[1] - a[1]) * (u - a[0]) >= 0.0
+            })
+        };
+        (0..W * H)
+            .map(|p| u8::from(inside((p % W) as f64 + 0.5, (p / W) as f64 + 0.5)))
+            .collect()
+    }
+
+    fn estimate(pose: Isometry3<f64>, size: [f64; 3]) -> PoseEstimate {
+        PoseEstimate {
+            category: 1,
+            camera_from_object: pose,
+            size_m: Vector3::from(size),
+            confidence: [1.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn the_outline_marks_pixels_next_to_the_border_and_other_objects() {
+        // 6 × 4 image: object 1 in columns 0–2 of rows 1–2, object 2 right of it.
+        #[rustfmt::skip]
+        let instance = vec![
+            0, 0, 0, 0, 0, 0,
+            1, 1, 1, 2, 0, 0,
+            1, 1, 1, 0, 0, 0,
+            0, 0, 0, 0, 0, 0,
+        ];
+        let s = Silhouette::of_mask(&instance, 6, 1, [0, 0, 6, 4], &K);
+        // All six pixels border the background; (0, ·) the image's edge, (2, 1) object 2.
+        assert_eq!(s.boundary.len(), 6);
+        let cut: Vec<bool> = s.cut.clone();
+        let x_of = |u: f64| ((u + 0.5 - 320.0) / 600.0) as f32;
+        for (q, c) in s.boundary.iter().zip(&cut) {
+            let is_edge = q[0] == x_of(0.0);
+            let is_next_to_2 = q[0] == x_of(2.0) && q[1] == ((1.5 - 240.0) / 600.0) as f32;
+            assert_eq!(*c, is_edge || is_next_to_2, "pixel {q:?}");
+        }
+        assert_eq!(s.half_pixel, [(0.5f64 / 600.0) as f32; 2]);
+        // A region that leaves the object out finds nothing.
+        assert!(
+            Silhouette::of_mask(&instance, 6, 1, [4, 0, 6, 4], &K)
+                .boundary
+                .is_empty()
+        );
+        // Mirroring negates x and keeps the flags.
+        let m = s.mirrored();
+        assert_eq!(m.boundary[0], [-s.boundary[0][0], s.boundary[0][1]]);
+        assert_eq!(m.cut, s.cut);
+    }
+
+    #[test]
+    fn the_fit_recovers_a_frustums_size_and_centre() -> Result<(), String> {
+        let pose = frustum_pose();
+        let (r, h, ratio) = (0.04, 0.11, 0.85);
+        let mask = frustum_mask(&pose, r, h, ratio);
+        let s = Silhouette::of_mask(&mask, W, 1, [0, 0, W, H], &K);
+        assert!(s.cut.iter().all(|c| !c));
+        // 20 % too wide, 15 % too short, 1 cm off to the side.
+        let shifted = Isometry3::from_parts(
+            Translation3::from(pose.translation.vector + Vector3::new(0.01, -0.005, 0.0)),
+            pose.rotation,
+        );
+        let start = estimate(shifted, [2.4 * r, 2.4 * r, 0.85 * h]);
+        let fitted = refine(&start, &s, ratio).ok_or("no fit")?;
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(
+            rel(fitted.size_m.x, 2.0 * r) < 0.02,
+            "width {}",
+            fitted.size_m.x
+        );
+        assert!(rel(fitted.size_m.z, h) < 0.02, "height {}", fitted.size_m.z);
+        assert_eq!(fitted.size_m.x, fitted.size_m.y);
+        let lateral = fitted.camera_from_object.translation.vector - pose.translation.vector;
+        let sight = pose.translation.vector.normalize();
+        assert!((lateral - sight * lateral.dot(&sight)).norm() < 0.002);
+        // The rotation is the estimate's.
+        assert_eq!(
+            fitted.camera_from_object.rotation,
+            start.camera_from_object.rotation
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn a_cut_side_is_left_to_the_prior() -> Result<(), String> {
+        let pose = frustum_pose();
+        let (r, h) = (0.04, 0.11);
+        let mut mask = frustum_mask(&pose, r, h, 1.0);
+        // Another object hides the lower part (below the centre's row).
+        let cv = (K[1][1] * pose.translation.y / pose.translation.z + K[1][2]) as usize;
+        for m in mask[cv * W..].iter_mut().filter(|m| **m == 1) {
+            *m = 2;
+        }
+        let s = Silhouette::of_mask(&mask, W, 1, [0, 0, W, H], &K);
+        assert!(s.cut.iter().any(|&c| c));
+        let start = estimate(pose, [2.0 * r, 2.0 * r, h]);
+        // The true size fits the uncut sides, so the fit stays there instead of shrinking.
+        let fitted = refine(&start, &s, 1.0).ok_or("no fit")?;
+        assert!(
+            (fitted.size_m.z / h - 1.0).abs() < 0.03,
+            "{}",
+            fitted.size_m.z
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn no_fit_without_an_outline_or_a_symmetric_category() {
+        let start = estimate(frustum_pose(), [0.08, 0.08, 0.11]);
+        assert!(refine(&start, &Silhouette::default(), 1.0).is_none());
+        let mask = frustum_mask(&frustum_pose(), 0.04, 0.11, 1.0);
+        let s = Silhouette::of_mask(&mask, W, 1, [0, 0, W, H], &K);
+        let unknown = PoseEstimate {
+            category: 7,
+            ..start.clone()
+        };
+        assert!(refine(&unknown, &s, 1.0).is_none());
+        // A config without ratios leaves the estimate as it is.
+        let config = PoseNetConfig::new(vec![[0.08, 0.08, 0.11]; 3]);
+        assert_eq!(refine_with(&config, start.clone(), &s), start);
+    }
+}
