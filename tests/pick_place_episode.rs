@@ -1,6 +1,6 @@
 //! Fixed-seed oracle pick-and-place episodes of a water cup and a wine glass, alone and among
 //! distractors, succeed: the object is lifted 5 cm and held for 1 s, then rests upright within
-//! 3 cm of the target.
+//! 3 cm of the target; with a wrong size the object is still set down on the table.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_tasks::record::EpisodeLog;
@@ -56,5 +56,39 @@ fn an_episode_past_its_budget_times_out() -> Result<(), Box<dyn std::error::Erro
         matches!(result, Err(clearbench_tasks::TaskError::Timeout { .. })),
         "{result:?}"
     );
+    Ok(())
+}
+
+#[test]
+fn a_wrong_height_is_set_down_where_the_arm_feels_the_table()
+-> Result<(), Box<dyn std::error::Error>> {
+    let doc = UrdfDocument::load(&default_fetch_urdf(), &PackagePath::default())?;
+    // Only the size is wrong, by a few per cent: the nominal set-down pose is off the table by
+    // millimetres to centimetres, and the guarded descent finds it.
+    let source = PoseSource::NoisyOracle {
+        translation_m: 0.0,
+        rotation_deg: 0.0,
+        scale_rel: 0.08,
+    };
+    for seed in [1, 2, 3] {
+        let outcome = pick_and_place(
+            &doc,
+            "wine_cup_10",
+            &[],
+            seed,
+            [0.75, -0.15],
+            &EpisodeRun {
+                pose_source: &source,
+                budget_secs: 60.0,
+                log: &EpisodeLog::none(),
+            },
+        )?;
+        println!("seed {seed}: {outcome:?}");
+        assert!(outcome.pose_error.scale_rel > 0.02, "{outcome:?}");
+        assert!(
+            outcome.pick_success && outcome.place_success,
+            "seed {seed}: {outcome:?}"
+        );
+    }
     Ok(())
 }

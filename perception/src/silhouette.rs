@@ -38,7 +38,7 @@ const ITERATIONS: usize = 8;
 
 /// The most a fit may change the width or the height, relative to the network's: beyond it
 /// the outline is taken to be wrong (a bad mask) and the network's estimate is kept.
-const MAX_CHANGE_REL: f64 = 0.5;
+pub const MAX_CHANGE_REL: f64 = 0.5;
 
 /// The outline of one object's mask at full resolution.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -263,13 +263,30 @@ impl ArmController {
         motion: &impl Motion,
         settle_secs: f64,
     ) -> Result<f64, TaskError> {
+        let (ticks, _) = self.follow_until(world, motion, settle_secs, |_, _| Ok(false))?;
+        Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
+    }
+
+    /// [`ArmController::follow`] that stops after the first tick at which `stop` (given the
+    /// world and that tick's commanded pose) holds: a guarded move. Returns the ticks taken
+    /// and whether it stopped early.
+    pub fn follow_until(
+        &mut self,
+        world: &mut SimWorld,
+        motion: &impl Motion,
+        settle_secs: f64,
+        mut stop: impl FnMut(&mut SimWorld, &Isometry3<f64>) -> Result<bool, TaskError>,
+    ) -> Result<(usize, bool), TaskError> {
         let dt = 1.0 / CONTROL_RATE_HZ;
         let ticks = ((motion.duration_secs() + settle_secs) / dt).ceil() as usize;
         for k in 0..ticks {
             let target = motion.pose_at(k as f64 * dt);
             self.tick(&target)?;
             self.step(world)?;
+            if stop(world, &target)? {
+                return Ok((k + 1, true));
+            }
         }
-        Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
+        Ok((ticks, false))
     }
 }

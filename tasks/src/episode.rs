@@ -481,10 +481,22 @@ const PICK_REGION_M: [f64; 4] = [0.68, 0.85, -0.25, 0.25];
 /// Where distractors go: anywhere on the table's near half.
 const DISTRACTOR_REGION_M: [f64; 4] = [0.64, 0.95, -0.4, 0.4];
 
-/// Height of the object's bottom above the table when it is let go, m. The paper puts objects
-/// down 2 cm above the target; dropped from 2 cm, a simulated wine glass lands with a
-/// sideways kick of 1–3 cm, so clearbench lets go at 5 mm.
+/// Height of the object's bottom above the table at the nominal set-down pose, m. The paper
+/// puts objects down 2 cm above the target; dropped from 2 cm, a simulated wine glass lands
+/// with a sideways kick of 1–3 cm, so clearbench aims at 5 mm, and the guarded descent
+/// around that pose lets go where the arm feels the table (the estimated height may be off).
 const PLACE_OFFSET_M: f64 = 0.005;
+
+/// How far above and below the estimated set-down pose the guarded descent starts and ends,
+/// m: the object's estimated height may be off by a few per cent.
+const PLACE_GUARD_M: f64 = 0.03;
+
+/// Speed of the guarded descent, m/s.
+const PLACE_GUARD_SPEED_M_S: f64 = 0.03;
+
+/// How far the gripper may lag above its command before the descent takes it as touching
+/// the table, m.
+const CONTACT_LAG_M: f64 = 0.004;
 
 /// Free space the grasp approach keeps from other objects, m: half the Fetch gripper's width
 /// (its palm is 13 cm wide) and 1 cm.
@@ -600,7 +612,6 @@ pub fn pick_and_place(
         seed,
         place_xy,
         run.pose_source,
-        &models,
     );
     scene.conclude(result, |o| o.failure.clone())
 }
@@ -613,7 +624,6 @@ fn pick_and_place_in(
     seed: u64,
     place_xy: [f64; 2],
     pose_source: &PoseSource,
-    models: &[ObjectModel],
 ) -> Result<PickPlaceOutcome, TaskError> {
     let table_z = scene.table_z;
     scene.event(EventLevel::Info, "phase: settle");
@@ -629,8 +639,8 @@ fn pick_and_place_in(
             Err(e) => return Err(e),
         }
     }
-    // Carry above the tallest distractor.
-    let tallest = models[1..].iter().map(|m| m.size()[2]).fold(0.0, f64::max);
+    // Carry above the tallest distractor seen.
+    let tallest = obstacles.iter().map(|o| o.size_m[2]).fold(0.0, f64::max);
     let object = scene.world.objects()[instance].clone();
     let (estimate, pose_error) = scene.estimate(instance, pose_source, seed)?;
     scene.event(EventLevel::Info, "phase: perceive");
@@ -687,7 +697,8 @@ fn pick_and_place_in(
     let (world, controller) = (&mut scene.world, &mut scene.controller);
     let limits = MoveLimits::default();
     let target = Point3::new(place_xy[0], place_xy[1], table_z);
-    let place = plan_place(&grasp, object.size(), &target, PLACE_OFFSET_M, 0.10);
+    // Put down by the estimated size: where the bottom is below the gripper.
+    let place = plan_place(&grasp, estimate.size_m, &target, PLACE_OFFSET_M, 0.10);
     // Carry with the object's bottom clear of the tallest distractor.
     let lifted_bottom = grasp.lift.translation.z - grasp.grasp.translation.z;
     let raise = (tallest + LAYOUT_GAP_M - lifted_bottom).max(0.0);
@@ -708,25 +719,45 @@ fn pick_and_place_in(
     controller.follow(world, &hold(place.pre_place, 0.2)?, 0.0)?;
     scene.event(EventLevel::Info, "phase: place");
     let (world, controller) = (&mut scene.world, &mut scene.controller);
+    // Down to a little above where the estimated size puts the table, then slowly on until
+    // the arm feels it: the gripper stops following its command.
+    let above = nalgebra::Translation3::new(0.0, 0.0, PLACE_GUARD_M) * place.place;
+    let below = nalgebra::Translation3::new(0.0, 0.0, -PLACE_GUARD_M) * place.place;
     controller.follow(
         world,
-        &CartesianMove::new(place.pre_place, place.place, &limits)?,
-        0.3,
+        &CartesianMove::new(place.pre_place, above, &limits)?,
+        0.2,
     )?;
-    // Ease the squeeze before opening, so that the fingers let go of the object gently.
+    let guarded = MoveLimits {
+        max_speed_m_s: PLACE_GUARD_SPEED_M_S,
+        ..MoveLimits::default()
+    };
+    controller.follow_until(
+        world,
+        &CartesianMove::new(above, below, &guarded)?,
+        0.0,
+        |world, commanded| {
+            let actual = world.link_pose(GRIPPER_LINK)?;
+            Ok(actual.translation.z - commanded.translation.z > CONTACT_LAG_M)
+        },
+    )?;
+    // Stay where the gripper is, not where it was told to go, so that the object is not
+    // pressed into the table; ease the squeeze before opening, so that the fingers let go
+    // of it gently.
+    let set_down = Isometry3::from_parts(
+        world.link_pose(GRIPPER_LINK)?.translation,
+        place.place.rotation,
+    );
     controller.hold_grip(GripHold::light());
-    controller.follow(world, &hold(place.place, 0.3)?, 0.0)?;
+    controller.follow(world, &hold(set_down, 0.3)?, 0.0)?;
     scene.event(EventLevel::Info, "phase: release");
     let (world, controller) = (&mut scene.world, &mut scene.controller);
     controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
-    controller.follow(world, &hold(place.place, 0.8)?, 0.0)?;
+    controller.follow(world, &hold(set_down, 0.8)?, 0.0)?;
+    let retreat = set_down * (place.place.inverse() * place.retreat);
     scene.event(EventLevel::Info, "phase: retreat");
     let (world, controller) = (&mut scene.world, &mut scene.controller);
-    controller.follow(
-        world,
-        &CartesianMove::new(place.place, place.retreat, &limits)?,
-        0.5,
-    )?;
+    controller.follow(world, &CartesianMove::new(set_down, retreat, &limits)?, 0.5)?;
     let placed = world.body_pose(instance)?;
     let error = ((placed.translation.x - target.x).powi(2)
         + (placed.translation.y - target.y).powi(2))
