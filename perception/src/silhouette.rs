@@ -1,14 +1,15 @@
 //! Silhouette refinement of stage 2's scale: clearbench's step past the paper.
 //!
 //! Stage 2 learns the scale residual from a handful of training instances per category and
-//! on novel instances stays near the category's mean (a median 15–20 % off on the test split).
-//! The object's outline in the image measures its size directly, given the distance: an
-//! axis-symmetric object of width `w` and height `h` whose frame is `camera_from_object`
-//! (its centre, z along the axis) lies inside the cylinder of that size, and its silhouette
-//! reaches the cylinder's outline at the top, bottom and widest rim. The fit moves the width,
-//! the height and the centre across the line of sight (not along it: the outline cannot tell
-//! size from distance) until the cylinder's outline meets the mask's at its four extremes:
-//! along the image of the axis and across it.
+//! on novel instances stays near the category's mean (a median 16–22 % off in the robot's
+//! runs). The object's outline in the image measures its size directly, given the distance.
+//! An axis-symmetric object of width `w` and height `h` whose frame is `camera_from_object`
+//! (its centre, z along the axis) is modelled as a frustum: a rim of diameter `w` at the top
+//! and a base of a per-category fraction of it at the bottom (calibrated on the training
+//! split by [`calibrate`]). The fit moves the width, the height and the centre across the
+//! line of sight (not along it: the outline cannot tell size from distance) until the
+//! frustum's outline meets the mask's at four extremes: along the image of the axis and
+//! across it.
 //!
 //! An extreme the mask reaches at a pixel next to the image border or to another object may
 //! be cut short there; it is left out, and weak priors on the network's estimate keep the fit
@@ -19,7 +20,7 @@ use nalgebra::{Isometry3, Matrix4, Point3, Translation3, Vector2, Vector3, Vecto
 use crate::pose_training::PoseSample;
 use crate::stage2::{PoseEstimate, PoseNetConfig, SYMMETRIC};
 
-/// Points per rim circle of the model cylinder.
+/// Points per rim circle of the model frustum.
 const RIM_POINTS: usize = 48;
 
 /// Spread of the prior on the network's width and height, relative.
@@ -142,8 +143,9 @@ impl Silhouette {
 /// across the line of sight.
 type Params = Vector4<f64>;
 
-/// The model cylinder: the object's frame and the directions the centre shifts along.
-struct Cylinder {
+/// The model frustum: the object's frame, its base ratio and the directions the centre
+/// shifts along.
+struct Frustum {
     centre: Point3<f64>,
     base_ratio: f64,
     axis: Vector3<f64>,
@@ -151,8 +153,8 @@ struct Cylinder {
     rim: [Vector3<f64>; 2],
 }
 
-impl Cylinder {
-    /// How far the cylinder's outline reaches in direction `u` of the image plane at `p`.
+impl Frustum {
+    /// How far the frustum's outline reaches in direction `u` of the image plane at `p`.
     fn support(&self, p: &Params, u: Vector2<f64>) -> f64 {
         let centre = self.centre.coords + self.across[0] * p[2] + self.across[1] * p[3];
         let mut best = f64::NEG_INFINITY;
@@ -191,7 +193,7 @@ pub fn refine(
     let rim = [pose.rotation * Vector3::x(), pose.rotation * Vector3::y()];
     let sight = centre.coords.normalize();
     let side = (Vector3::x() - sight * sight.x).normalize();
-    let cylinder = Cylinder {
+    let frustum = Frustum {
         centre,
         base_ratio,
         axis,
@@ -229,7 +231,7 @@ pub fn refine(
     let residuals = |p: &Params| -> Vec<f64> {
         let mut r: Vec<f64> = targets
             .iter()
-            .map(|(u, reach)| (cylinder.support(p, *u) - reach) / pixel)
+            .map(|(u, reach)| (frustum.support(p, *u) - reach) / pixel)
             .collect();
         r.extend((0..4).map(|i| (p[i] - start[i]) / spread[i]));
         r
@@ -270,7 +272,7 @@ pub fn refine(
     if !(change <= MAX_CHANGE_REL && p.iter().all(|x| x.is_finite())) {
         return None;
     }
-    let centre = centre.coords + cylinder.across[0] * p[2] + cylinder.across[1] * p[3];
+    let centre = centre.coords + frustum.across[0] * p[2] + frustum.across[1] * p[3];
     Some(PoseEstimate {
         camera_from_object: Isometry3::from_parts(Translation3::from(centre), pose.rotation),
         size_m: Vector3::new(2.0 * p[0], 2.0 * p[0], p[1]),
