@@ -79,12 +79,17 @@ impl PatchBox {
 /// The ray direction of the paper's equation (1) at image position `(u, v)`:
 /// `K⁻¹ p / ‖K⁻¹ p‖²` with `p = [u, v, 1]ᵀ`, in the camera frame.
 pub fn ray_direction(k: &[[f64; 3]; 3], u: f64, v: f64) -> [f64; 3] {
+    let [x, y] = normalised(k, u, v);
+    let norm2 = x * x + y * y + 1.0;
+    [x / norm2, y / norm2, 1.0 / norm2]
+}
+
+/// `K⁻¹p` at image position `(u, v)`, x and y (its z is 1).
+pub fn normalised(k: &[[f64; 3]; 3], u: f64, v: f64) -> [f64; 2] {
     // K is upper triangular: [fx s cx; 0 fy cy; 0 0 1].
     let (fx, s, cx, fy, cy) = (k[0][0], k[0][1], k[0][2], k[1][1], k[1][2]);
     let y = (v - cy) / fy;
-    let x = (u - cx - s * y) / fx;
-    let norm2 = x * x + y * y + 1.0;
-    [x / norm2, y / norm2, 1.0 / norm2]
+    [(u - cx - s * y) / fx, y]
 }
 
 /// An object's patch: channel-major `S × S` planes.

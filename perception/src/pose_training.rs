@@ -534,12 +534,7 @@ pub fn calibrate_stage2(
     })?;
     let (ratios, errors) = calibrate(samples, &config.scale_prior_m);
     config.silhouette_base_ratio = Some(ratios.clone());
-    let tmp = path.with_extension("partial");
-    config.save(&tmp).map_err(|source| PerceptionError::Io {
-        path: path.clone(),
-        source,
-    })?;
-    crate::stage1::rename(&tmp, &path)?;
+    weights.save_config(&config)?;
     Ok((ratios, errors))
 }
 

@@ -17,6 +17,7 @@
 
 use nalgebra::{Isometry3, Matrix4, Point3, Translation3, Vector2, Vector3, Vector4};
 
+use crate::patch::normalised;
 use crate::pose_training::PoseSample;
 use crate::stage2::{PoseEstimate, PoseNetConfig, SYMMETRIC};
 
@@ -67,9 +68,8 @@ impl Silhouette {
         let height = instance.len() / width.max(1);
         let [u0, v0, u1, v1] = region;
         let (u1, v1) = (u1.min(width), v1.min(height));
-        let (fx, s, cx, fy, cy) = (k[0][0], k[0][1], k[0][2], k[1][1], k[1][2]);
         let mut out = Self {
-            half_pixel: [(0.5 / fx) as f32, (0.5 / fy) as f32],
+            half_pixel: [(0.5 / k[0][0]) as f32, (0.5 / k[1][1]) as f32],
             ..Self::default()
         };
         let at = |u: isize, v: isize| -> Option<u8> {
@@ -96,8 +96,7 @@ impl Silhouette {
                     }
                 }
                 if boundary {
-                    let y = (v as f64 + 0.5 - cy) / fy;
-                    let x = (u as f64 + 0.5 - cx - s * y) / fx;
+                    let [x, y] = normalised(k, u as f64 + 0.5, v as f64 + 0.5);
                     out.boundary.push([x as f32, y as f32]);
                     out.cut.push(cut);
                 }

@@ -370,6 +370,11 @@ impl WeightsPath {
             source,
         })?;
         save_module(&self.weights(), model)?;
+        self.save_config(config)
+    }
+
+    /// Writes `config` alone, through a temporary file, leaving the weights file as it is.
+    pub fn save_config<C: Config>(&self, config: &C) -> Result<(), PerceptionError> {
         let cfg = self.config();
         let tmp = cfg.with_extension("partial");
         config.save(&tmp).map_err(|source| PerceptionError::Io {

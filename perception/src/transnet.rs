@@ -92,19 +92,15 @@ impl TransNet {
         let mut clouds = Vec::new();
         for ((slot, input, category), estimate) in ready.iter().zip(&estimates) {
             match GeneralizedPointCloud::sample(input, estimate, points, &mut rng) {
-                Ok(cloud) => clouds.push((*slot, cloud, *category)),
+                Ok(cloud) => clouds.push((*slot, cloud, *category, &input.silhouette)),
                 Err(e) => results[*slot].estimate = Err(e),
             }
         }
         let refs: Vec<&GeneralizedPointCloud> = clouds.iter().map(|c| &c.1).collect();
         let categories: Vec<usize> = clouds.iter().map(|c| c.2).collect();
         let poses = self.stage2.estimate(&refs, &categories, device)?;
-        for ((slot, _, _), pose) in clouds.iter().zip(poses) {
-            let silhouette = &ready.iter().find(|r| r.0 == *slot).map(|r| &r.1.silhouette);
-            results[*slot].estimate = pose.map(|e| match silhouette {
-                Some(s) => refine_with(&self.stage2.config, e, s),
-                None => e,
-            });
+        for ((slot, _, _, silhouette), pose) in clouds.iter().zip(poses) {
+            results[*slot].estimate = pose.map(|e| refine_with(&self.stage2.config, e, silhouette));
         }
         Ok(results)
     }
