@@ -1,11 +1,15 @@
 //! A bounding volume hierarchy over triangles for ray casting.
 //!
 //! The build is a binned SAH over all three axes into a binary tree, which is then collapsed
-//! into a 4-wide tree: each node holds the boxes of its four children side by side, and leaves
-//! hold triangles packed four at a time. One ray step therefore tests four boxes or four
-//! triangles with the same instructions (the layout of Embree's BVH4). The lanes are
-//! `wide::f32x4`.
+//! into an 8-wide tree: each node holds the boxes of its eight children side by side, and
+//! leaves hold triangles packed four at a time. One ray step therefore tests eight boxes or
+//! four triangles with the same instructions (the layouts of Embree's BVH8 and its
+//! triangle packets). Boxes are tested with AVX where the processor has it (checked at run
+//! time), else as two `wide::f32x4` halves; triangles with `wide::f32x4`. Both box tests do
+//! the same arithmetic lane by lane, so they find the same hits.
 
+#[cfg(target_arch = "x86_64")]
+use pulp::x86::V3;
 use rapier3d::math::Vector as Vec3;
 use wide::f32x4;
 
@@ -27,16 +31,26 @@ pub struct Hit {
     pub triangle: u32,
 }
 
-/// Lanes of one node or triangle packet.
+/// Lanes of one triangle packet.
 const W: usize = 4;
 type Lanes = [f32; W];
+/// Children of one node.
+const NODE_W: usize = 8;
 
-/// Four children's boxes, by bound (`0` min, `1` max) and axis, and their references.
+/// Eight children's boxes, by bound (`0` min, `1` max) and axis, and their references.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
-struct Node4 {
-    bounds: [[f32x4; 3]; 2],
-    child: [u32; W],
+struct Node {
+    bounds: [[[f32; NODE_W]; 3]; 2],
+    child: [u32; NODE_W],
+}
+
+impl Node {
+    /// A node whose slots hold nothing: their boxes are inverted, so no ray enters them.
+    const EMPTY: Self = Self {
+        bounds: [[[f32::MAX; NODE_W]; 3], [[f32::MIN; NODE_W]; 3]],
+        child: [EMPTY; NODE_W],
+    };
 }
 
 /// Child slot holding nothing.
@@ -57,7 +71,10 @@ struct Tri4 {
 
 /// A BVH over a triangle soup. Triangle indices in hits refer to the input order.
 pub struct Bvh {
-    nodes: Vec<Node4>,
+    nodes: Vec<Node>,
+    /// AVX, where the processor has it, for the box tests.
+    #[cfg(target_arch = "x86_64")]
+    avx: Option<V3>,
     packets: Vec<Tri4>,
     /// Input index of each packet lane, [`EMPTY`] for unused lanes.
     order: Vec<u32>,
@@ -246,6 +263,8 @@ impl Bvh {
             .collect();
         let mut bvh = Self {
             nodes: Vec::new(),
+            #[cfg(target_arch = "x86_64")]
+            avx: V3::try_new(),
             packets: Vec::new(),
             order: Vec::new(),
             triangles: triangles.len(),
@@ -261,19 +280,16 @@ impl Bvh {
             nodes: Vec::new(),
         };
         let root = builder.build(0, triangles.len(), 0);
-        bvh.nodes.push(Node4 {
-            bounds: [[f32x4::splat(f32::MAX); 3], [f32x4::splat(f32::MIN); 3]],
-            child: [EMPTY; W],
-        });
+        bvh.nodes.push(Node::EMPTY);
         bvh.fill(0, &[root], &builder, triangles);
         bvh
     }
 
-    /// Fills 4-wide node `index` with `children` of the build tree, opening the largest inner
-    /// children until four slots are used.
+    /// Fills node `index` with `children` of the build tree, opening the largest inner
+    /// children until all eight slots are used.
     fn fill(&mut self, index: usize, children: &[usize], build: &Builder, triangles: &[[Vec3; 3]]) {
         let mut slots: Vec<usize> = children.to_vec();
-        while slots.len() < W {
+        while slots.len() < NODE_W {
             let widest = slots
                 .iter()
                 .enumerate()
@@ -294,8 +310,8 @@ impl Bvh {
             let node = &build.nodes[n];
             for axis in 0..3 {
                 let bounds = &mut self.nodes[index].bounds;
-                set_lane(&mut bounds[0][axis], lane, node.min[axis]);
-                set_lane(&mut bounds[1][axis], lane, node.max[axis]);
+                bounds[0][axis][lane] = node.min[axis];
+                bounds[1][axis][lane] = node.max[axis];
             }
             self.nodes[index].child[lane] = match node.kind {
                 BuildKind::Leaf(first, count) => {
@@ -321,10 +337,7 @@ impl Bvh {
                 }
                 BuildKind::Inner(l, r) => {
                     let child = self.nodes.len();
-                    self.nodes.push(Node4 {
-                        bounds: [[f32x4::splat(f32::MAX); 3], [f32x4::splat(f32::MIN); 3]],
-                        child: [EMPTY; W],
-                    });
+                    self.nodes.push(Node::EMPTY);
                     self.fill(child, &[l, r], build, triangles);
                     child as u32
                 }
@@ -388,6 +401,25 @@ impl Bvh {
         accept: impl Fn(u32) -> bool,
         stack: &mut TraversalStack,
     ) -> Option<Hit> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(simd) = self.avx {
+            // The traversal, inlined into a function compiled with AVX.
+            return simd.vectorize(|| self.traverse(ray, t_min, t_max, accept, stack, simd));
+        }
+        self.traverse(ray, t_min, t_max, accept, stack, Halves)
+    }
+
+    /// The closest-hit traversal, with the box test `boxes`.
+    #[inline(always)]
+    fn traverse(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        accept: impl Fn(u32) -> bool,
+        stack: &mut TraversalStack,
+        boxes: impl BoxTest,
+    ) -> Option<Hit> {
         if self.nodes.is_empty() {
             return None;
         }
@@ -419,7 +451,7 @@ impl Bvh {
                 }
             } else {
                 let node = &self.nodes[reference as usize];
-                let (mut mask, entry) = r.boxes(node, t_min, t_best);
+                let (mut mask, entry) = boxes.enters(&r, node, t_min, t_best);
                 if mask != 0 {
                     // One child: go straight in. More: the nearest now, the rest on the stack
                     // in order.
@@ -493,7 +525,7 @@ impl Bvh {
                 continue;
             }
             let node = &self.nodes[reference as usize];
-            let (mut mask, _) = r.boxes(node, t_min, t_max);
+            let (mut mask, _) = Halves.enters(&r, node, t_min, t_max);
             while mask != 0 {
                 stack.push(node.child[mask.trailing_zeros() as usize]);
                 mask &= mask - 1;
@@ -529,6 +561,9 @@ struct RayLanes {
     direction: [f32x4; 3],
     inverse: [f32x4; 3],
     near: [usize; 3],
+    /// The origin and inverse direction as scalars.
+    o: [f32; 3],
+    inv: [f32; 3],
 }
 
 impl RayLanes {
@@ -548,23 +583,9 @@ impl RayLanes {
             direction: d.map(f32x4::splat),
             inverse: inverse.map(f32x4::splat),
             near: inverse.map(|c| usize::from(c < 0.0)),
+            o,
+            inv: inverse,
         }
-    }
-
-    /// Which children's boxes the ray enters within `(t_min, t_max)` (bit mask), and the
-    /// entry distances.
-    #[inline(always)]
-    fn boxes(&self, node: &Node4, t_min: f32, t_max: f32) -> (u32, Lanes) {
-        let b = &node.bounds;
-        let mut near = f32x4::splat(t_min);
-        let mut far = f32x4::splat(t_max);
-        for axis in 0..3 {
-            let n = (b[self.near[axis]][axis] - self.origin[axis]) * self.inverse[axis];
-            let f = (b[1 - self.near[axis]][axis] - self.origin[axis]) * self.inverse[axis];
-            near = near.fast_max(n);
-            far = far.fast_min(f);
-        }
-        (near.simd_le(far).to_bitmask(), near.to_array())
     }
 
     /// Which triangles of the packet the ray hits within `(t_min, t_max)` (bit mask), and
@@ -602,6 +623,68 @@ impl RayLanes {
             & t.simd_gt(f32x4::splat(t_min))
             & t.simd_lt(f32x4::splat(t_max));
         (hit.to_bitmask(), t.to_array())
+    }
+}
+
+/// A test of a ray against a node's eight boxes: which children it enters within
+/// `(t_min, t_max)` (bit mask), and the entry distances.
+trait BoxTest: Copy {
+    fn enters(self, ray: &RayLanes, node: &Node, t_min: f32, t_max: f32) -> (u32, [f32; NODE_W]);
+}
+
+/// The box test as two halves of four lanes, on any processor.
+#[derive(Clone, Copy)]
+struct Halves;
+
+impl BoxTest for Halves {
+    #[inline(always)]
+    fn enters(self, r: &RayLanes, node: &Node, t_min: f32, t_max: f32) -> (u32, [f32; NODE_W]) {
+        let b = &node.bounds;
+        let (mut mask, mut entry) = (0, [0.0; NODE_W]);
+        for half in 0..2 {
+            let lanes = |row: &[f32; NODE_W]| {
+                let mut four = [0.0; 4];
+                four.copy_from_slice(&row[4 * half..4 * half + 4]);
+                f32x4::new(four)
+            };
+            let mut near = f32x4::splat(t_min);
+            let mut far = f32x4::splat(t_max);
+            for axis in 0..3 {
+                let n = (lanes(&b[r.near[axis]][axis]) - r.origin[axis]) * r.inverse[axis];
+                let f = (lanes(&b[1 - r.near[axis]][axis]) - r.origin[axis]) * r.inverse[axis];
+                near = near.fast_max(n);
+                far = far.fast_min(f);
+            }
+            mask |= near.simd_le(far).to_bitmask() << (4 * half);
+            entry[4 * half..4 * half + 4].copy_from_slice(&near.to_array());
+        }
+        (mask, entry)
+    }
+}
+
+/// The box test on all eight lanes at once with AVX: the same operations in the same order
+/// as [`Halves`], so the same result.
+#[cfg(target_arch = "x86_64")]
+impl BoxTest for V3 {
+    #[inline(always)]
+    fn enters(self, r: &RayLanes, node: &Node, t_min: f32, t_max: f32) -> (u32, [f32; NODE_W]) {
+        use std::arch::x86_64::{__m256, _CMP_LE_OQ};
+        let avx = self.avx;
+        let b = &node.bounds;
+        let mut near = avx._mm256_set1_ps(t_min);
+        let mut far = avx._mm256_set1_ps(t_max);
+        for axis in 0..3 {
+            let (o, inv) = (
+                avx._mm256_set1_ps(r.o[axis]),
+                avx._mm256_set1_ps(r.inv[axis]),
+            );
+            let lo: __m256 = pulp::cast(b[r.near[axis]][axis]);
+            let hi: __m256 = pulp::cast(b[1 - r.near[axis]][axis]);
+            near = avx._mm256_max_ps(near, avx._mm256_mul_ps(avx._mm256_sub_ps(lo, o), inv));
+            far = avx._mm256_min_ps(far, avx._mm256_mul_ps(avx._mm256_sub_ps(hi, o), inv));
+        }
+        let inside = avx._mm256_cmp_ps::<_CMP_LE_OQ>(near, far);
+        (avx._mm256_movemask_ps(inside) as u32, pulp::cast(near))
     }
 }
 
@@ -715,5 +798,86 @@ mod tests {
             hits += usize::from(got.is_some());
         }
         assert!(hits > 300, "only {hits} of 2000 rays hit");
+    }
+
+    /// Both box tests, and the traversals built on them, give the same answers bit for bit:
+    /// the masks and entry distances of random nodes equal a scalar slab test, and with AVX
+    /// (where this machine has it) equal the two-halves test.
+    #[test]
+    fn box_tests_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut coordinate = |s: f32| rng.random_range(-s..s);
+        let (mut entered, mut compared) = (0, 0);
+        for k in 0..2000 {
+            let mut node = Node::EMPTY;
+            let filled = 1 + k % NODE_W;
+            for lane in 0..filled {
+                for axis in 0..3 {
+                    let (a, b) = (coordinate(1.0), coordinate(1.0));
+                    node.bounds[0][axis][lane] = a.min(b);
+                    node.bounds[1][axis][lane] = a.max(b);
+                }
+            }
+            let origin = Vec3::new(coordinate(2.0), coordinate(2.0), coordinate(2.0));
+            // Towards a point among the boxes, or along an axis.
+            let direction = if k % 7 == 0 {
+                [Vec3::X, Vec3::NEG_Y, Vec3::Z][k % 3]
+            } else {
+                let target = Vec3::new(coordinate(0.5), coordinate(0.5), coordinate(0.5));
+                (target - origin).normalize()
+            };
+            let r = RayLanes::new(&Ray { origin, direction });
+            let (t_min, t_max) = (0.0, 5.0);
+            let (mask, entry) = Halves.enters(&r, &node, t_min, t_max);
+            assert_eq!(mask >> filled, 0, "an empty slot was entered");
+            for (lane, &got) in entry.iter().enumerate().take(filled) {
+                let (mut near, mut far) = (t_min, t_max);
+                for axis in 0..3 {
+                    let b = |bound: usize| node.bounds[bound][axis][lane];
+                    near = near.max((b(r.near[axis]) - r.o[axis]) * r.inv[axis]);
+                    far = far.min((b(1 - r.near[axis]) - r.o[axis]) * r.inv[axis]);
+                }
+                assert_eq!(mask >> lane & 1 == 1, near <= far, "node {k} lane {lane}");
+                if near <= far {
+                    assert_eq!(got.to_bits(), near.to_bits());
+                    entered += 1;
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = V3::try_new() {
+                let (avx_mask, avx_entry) = simd.vectorize(|| simd.enters(&r, &node, t_min, t_max));
+                assert_eq!(avx_mask, mask, "node {k}");
+                for lane in (0..NODE_W).filter(|l| mask >> l & 1 == 1) {
+                    assert_eq!(avx_entry[lane].to_bits(), entry[lane].to_bits());
+                }
+                compared += 1;
+            }
+        }
+        assert!(entered > 1000, "only {entered} boxes entered");
+        if cfg!(target_arch = "x86_64") && compared == 0 {
+            eprintln!("no AVX on this machine: only the two-halves test was checked");
+        }
+        // The traversals agree hit for hit on a soup.
+        let tris: Vec<[Vec3; 3]> = (0..500)
+            .map(|_| {
+                let c = Vec3::new(coordinate(1.0), coordinate(1.0), coordinate(1.0));
+                let mut corner =
+                    || c + Vec3::new(coordinate(0.2), coordinate(0.2), coordinate(0.2));
+                [corner(), corner(), corner()]
+            })
+            .collect();
+        let bvh = Bvh::build(&tris);
+        let mut stack = TraversalStack::default();
+        for _ in 0..500 {
+            let origin = Vec3::new(coordinate(2.0), coordinate(2.0), coordinate(2.0));
+            let direction = (-origin + Vec3::splat(coordinate(0.5))).normalize();
+            let ray = Ray { origin, direction };
+            let plain = bvh.traverse(&ray, 0.0, f32::MAX, |_| true, &mut stack, Halves);
+            let dispatched = bvh.cast(&ray, 0.0, f32::MAX);
+            assert_eq!(
+                plain.map(|h| (h.triangle, h.t.to_bits())),
+                dispatched.map(|h| (h.triangle, h.t.to_bits()))
+            );
+        }
     }
 }
