@@ -283,8 +283,6 @@ fn raster_band(
 
 /// Cells per side of the busiest cube-map faces around the light.
 const LIGHT_GRID: usize = 256;
-/// Points per parallel task where points are processed in chunks.
-const CHUNK: usize = 8192;
 /// Shadow rays per cell the grids aim at.
 const POINTS_PER_CELL: f64 = 16.0;
 /// Distance from the light inside which triangles are ignored, m.
@@ -321,7 +319,8 @@ struct FaceGrid {
 
 impl FaceGrid {
     fn cell_of(&self, k: usize, x: f32) -> usize {
-        (((x - self.min[k]) * self.scale[k]).max(0.0) as usize).min(self.cells[k] - 1)
+        // Through `i32`, whose conversion is one instruction; grids are far smaller.
+        (((x - self.min[k]) * self.scale[k]).max(0.0) as i32 as usize).min(self.cells[k] - 1)
     }
 }
 
@@ -380,13 +379,69 @@ impl LightPacket {
     }
 }
 
+/// The cells `[a0, b0, a1, b1]` (inclusive) that triangle `tri` covers on each face's grid
+/// around `light`, for the faces that have points; `None` where it covers none.
+fn cell_rectangles(
+    tri: &[Vec3; 3],
+    light: Vec3,
+    grids: &[FaceGrid; 6],
+    face_has_points: [bool; 6],
+) -> [Option<[usize; 4]>; 6] {
+    let r = tri.map(|p| p - light);
+    let mut out = [None; 6];
+    for (face, g) in grids.iter().enumerate() {
+        if !face_has_points[face] {
+            continue;
+        }
+        let (axis, sign) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
+        let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
+        let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+        let mut visit = |p: Vec3| {
+            let h = sign * p[axis];
+            let ab = [p[i] / h, p[j] / h];
+            for k in 0..2 {
+                lo[k] = lo[k].min(ab[k]);
+                hi[k] = hi[k].max(ab[k]);
+            }
+        };
+        // The triangle clipped to the face's side of the light.
+        for k in 0..3 {
+            let (p, q) = (r[k], r[(k + 1) % 3]);
+            let (hp, hq) = (sign * p[axis], sign * q[axis]);
+            if hp >= LIGHT_NEAR_M {
+                visit(p);
+            }
+            if (hp >= LIGHT_NEAR_M) != (hq >= LIGHT_NEAR_M) {
+                visit(p + (q - p) * ((LIGHT_NEAR_M - hp) / (hq - hp)));
+            }
+        }
+        if lo[0] > hi[0] {
+            continue;
+        }
+        // A margin for rounding between the vertices' and the rays' projections.
+        let margin = |x: f32| 1e-5 * (1.0 + x.abs());
+        let (lo, hi) = (
+            [lo[0] - margin(lo[0]), lo[1] - margin(lo[1])],
+            [hi[0] + margin(hi[0]), hi[1] + margin(hi[1])],
+        );
+        if (0..2).any(|k| hi[k] < g.min[k] || lo[k] > g.max[k]) {
+            continue;
+        }
+        out[face] = Some([
+            g.cell_of(0, lo[0]),
+            g.cell_of(1, lo[1]),
+            g.cell_of(0, hi[0]),
+            g.cell_of(1, hi[1]),
+        ]);
+    }
+    out
+}
+
 /// Buffers of [`light_visibility`], kept between frames.
 #[derive(Default)]
 pub(super) struct LightScratch {
-    placed: Vec<(usize, f32, f32)>,
     point_cell: Vec<u32>,
     occupied: Vec<bool>,
-    rectangles: Vec<[Option<[usize; 4]>; 6]>,
     pairs: Vec<(u32, u32)>,
     tri_start: Vec<u32>,
     next: Vec<u32>,
@@ -396,9 +451,50 @@ pub(super) struct LightScratch {
     prepared: Vec<FixedOriginTriangle>,
 }
 
+/// Where the shadow ray of a point falls on the cube map around the light: the face, and
+/// its coordinates there.
+pub(super) type Placement = (usize, f32, f32);
+
+/// The [`Placement`] of the shadow ray between `light` and `point`.
+pub(super) fn place(light: Vec3, point: Vec3) -> Placement {
+    face_of(point - light)
+}
+
+/// Per cube-map face, how many shadow rays fall on it and the bounds of their coordinates.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct FaceExtents([(usize, [f32; 2], [f32; 2]); 6]);
+
+impl Default for FaceExtents {
+    fn default() -> Self {
+        Self([(0, [f32::MAX; 2], [f32::MIN; 2]); 6])
+    }
+}
+
+impl FaceExtents {
+    /// Counts one placed ray.
+    pub(super) fn add(&mut self, (face, a, b): Placement) {
+        let (n, min, max) = &mut self.0[face];
+        *n += 1;
+        *min = [min[0].min(a), min[1].min(b)];
+        *max = [max[0].max(a), max[1].max(b)];
+    }
+
+    /// The extents of both sets of rays.
+    pub(super) fn merge(mut self, other: Self) -> Self {
+        for (x, y) in self.0.iter_mut().zip(other.0) {
+            x.0 += y.0;
+            x.1 = [x.1[0].min(y.1[0]), x.1[1].min(y.1[1])];
+            x.2 = [x.2[0].max(y.2[0]), x.2[1].max(y.2[1])];
+        }
+        self
+    }
+}
+
 /// Light reaching each of `points` from `light`, into `visibility`: 0 behind an opaque
 /// triangle, else `transmission` per glass triangle crossed. The segment stops `clearance`
-/// short of the point, as a shadow ray leaving the surface would start.
+/// short of the point, as a shadow ray leaving the surface would start. `placed` holds each
+/// point's [`place`], and `extents` their [`FaceExtents`]: the caller finds them where it
+/// makes the points.
 #[allow(
     clippy::too_many_arguments,
     reason = "the scene, the rays, and the buffers"
@@ -408,16 +504,16 @@ pub(super) fn light_visibility(
     glass: impl Fn(u32) -> bool + Sync,
     light: Vec3,
     points: &[Vec3],
+    placed: &[Placement],
+    extents: &FaceExtents,
     transmission: f32,
     clearance: f32,
     scratch: &mut LightScratch,
     visibility: &mut Vec<f32>,
 ) {
     let LightScratch {
-        placed,
         point_cell,
         occupied,
-        rectangles,
         pairs,
         tri_start,
         next,
@@ -426,34 +522,6 @@ pub(super) fn light_visibility(
         packets,
         prepared,
     } = scratch;
-    // Each point's face and coordinates, and per face the points' count and bounds.
-    type Extents = [(usize, [f32; 2], [f32; 2]); 6];
-    let empty: Extents = [(0, [f32::MAX; 2], [f32::MIN; 2]); 6];
-    super::fit(placed, points.len(), (0, 0.0, 0.0));
-    let chunks: Vec<Extents> = placed
-        .par_chunks_mut(CHUNK)
-        .zip(points.par_chunks(CHUNK))
-        .map(|(placed, points)| {
-            let mut extents = empty;
-            for (slot, &p) in placed.iter_mut().zip(points) {
-                let (f, a, b) = face_of(p - light);
-                *slot = (f, a, b);
-                let (n, min, max) = &mut extents[f];
-                *n += 1;
-                *min = [min[0].min(a), min[1].min(b)];
-                *max = [max[0].max(a), max[1].max(b)];
-            }
-            extents
-        })
-        .collect();
-    let mut extents = empty;
-    for chunk in chunks {
-        for (x, y) in extents.iter_mut().zip(chunk) {
-            x.0 += y.0;
-            x.1 = [x.1[0].min(y.1[0]), x.1[1].min(y.1[1])];
-            x.2 = [x.2[0].max(y.2[0]), x.2[1].max(y.2[1])];
-        }
-    }
     // One grid per face over the rays that fall on it, finer where there are more.
     let mut grids = [FaceGrid {
         base: 0,
@@ -463,7 +531,7 @@ pub(super) fn light_visibility(
         scale: [0.0; 2],
     }; 6];
     let mut cell_count = 0;
-    for (grid, (n, min, max)) in grids.iter_mut().zip(extents) {
+    for (grid, &(n, min, max)) in grids.iter_mut().zip(&extents.0) {
         let side = ((n as f64 / POINTS_PER_CELL).sqrt().ceil() as usize).clamp(1, LIGHT_GRID);
         let cells = if n == 0 { [1, 1] } else { [side, side] };
         *grid = FaceGrid {
@@ -486,65 +554,14 @@ pub(super) fn light_visibility(
         occupied[c as usize] = true;
     }
 
-    // Every triangle's cell rectangle on every face that has points.
-    let face_has_points = extents.map(|(n, _, _)| n > 0);
-    rectangles.clear();
-    rectangles.par_extend(triangles.par_iter().map(|tri| {
-        let r = tri.map(|p| p - light);
-        let mut out = [None; 6];
-        for (face, g) in grids.iter().enumerate() {
-            if !face_has_points[face] {
-                continue;
-            }
-            let (axis, sign) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
-            let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
-            let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
-            let mut visit = |p: Vec3| {
-                let h = sign * p[axis];
-                let ab = [p[i] / h, p[j] / h];
-                for k in 0..2 {
-                    lo[k] = lo[k].min(ab[k]);
-                    hi[k] = hi[k].max(ab[k]);
-                }
-            };
-            // The triangle clipped to the face's side of the light.
-            for k in 0..3 {
-                let (p, q) = (r[k], r[(k + 1) % 3]);
-                let (hp, hq) = (sign * p[axis], sign * q[axis]);
-                if hp >= LIGHT_NEAR_M {
-                    visit(p);
-                }
-                if (hp >= LIGHT_NEAR_M) != (hq >= LIGHT_NEAR_M) {
-                    visit(p + (q - p) * ((LIGHT_NEAR_M - hp) / (hq - hp)));
-                }
-            }
-            if lo[0] > hi[0] {
-                continue;
-            }
-            // A margin for rounding between the vertices' and the rays' projections.
-            let margin = |x: f32| 1e-5 * (1.0 + x.abs());
-            let (lo, hi) = (
-                [lo[0] - margin(lo[0]), lo[1] - margin(lo[1])],
-                [hi[0] + margin(hi[0]), hi[1] + margin(hi[1])],
-            );
-            if (0..2).any(|k| hi[k] < g.min[k] || lo[k] > g.max[k]) {
-                continue;
-            }
-            out[face] = Some([
-                g.cell_of(0, lo[0]),
-                g.cell_of(1, lo[1]),
-                g.cell_of(0, hi[0]),
-                g.cell_of(1, hi[1]),
-            ]);
-        }
-        out
-    }));
     // Every (cell, triangle) pair with points in the cell, in triangle order, found in
-    // parallel; then triangles by cell (counting sort).
-    let (rects, occupied) = (&*rectangles, &*occupied);
+    // parallel from each triangle's cell rectangles; then triangles by cell (counting sort).
+    let face_has_points = extents.0.map(|(n, _, _)| n > 0);
+    let occupied = &*occupied;
     pairs.clear();
-    pairs.par_extend(rects.par_iter().enumerate().flat_map_iter(|(t, faces)| {
-        grids.iter().zip(faces).flat_map(move |(g, rect)| {
+    pairs.par_extend(triangles.par_iter().enumerate().flat_map_iter(|(t, tri)| {
+        let rects = cell_rectangles(tri, light, &grids, face_has_points);
+        grids.iter().zip(rects).flat_map(move |(g, rect)| {
             let [a0, b0, a1, b1] = rect.unwrap_or([1, 1, 0, 0]);
             (a0..=a1).flat_map(move |a| {
                 (b0..=b1).filter_map(move |b| {
@@ -741,12 +758,19 @@ mod tests {
                     )
             })
             .collect();
+        let placed: Vec<Placement> = points.iter().map(|&p| place(light, p)).collect();
+        let mut extents = FaceExtents::default();
+        for &p in &placed {
+            extents.add(p);
+        }
         let mut visibility = Vec::new();
         light_visibility(
             &triangles,
             glass,
             light,
             &points,
+            &placed,
+            &extents,
             0.5,
             1e-4,
             &mut LightScratch::default(),

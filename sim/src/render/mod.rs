@@ -10,7 +10,8 @@
 //! 1. camera rays, which all leave the eye, are intersected by binning the triangles under
 //!    their projections in the image;
 //! 2. each pixel is shaded, glass followed through its reflection and refraction rays (cast
-//!    into a BVH), and every lit point leaves a shadow query;
+//!    into a BVH; a ray inside glass first only a wall's reach), and every lit point leaves a
+//!    shadow query;
 //! 3. shadow rays, which all reach the point light, are intersected by binning the triangles
 //!    on a cube map around the light, and the light they find is added to their pixels.
 
@@ -128,7 +129,34 @@ impl PixelRng {
     }
 }
 
+/// `x.round()`, without the library call that targets lacking SSE4.1 make of it: for
+/// `0 ≤ x < 2⁵¹`, `x + 0.5` is exact past one half, so truncating it rounds half away from
+/// zero.
+fn round_half_away(x: f64) -> f64 {
+    if (0.5..2.0f64.powi(51)).contains(&x) {
+        (x + 0.5) as i64 as f64
+    } else if (0.0..0.5).contains(&x) {
+        0.0
+    } else {
+        x.round()
+    }
+}
+
+/// `x.floor()`, without the library call either: the same value for every finite `x` (those
+/// past `2²³` are whole already), up to the sign of a zero.
+fn floor(x: f32) -> f32 {
+    if x.abs() < 8_388_608.0 {
+        let t = x as i32 as f32;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x.floor()
+    }
+}
+
 const EPS: f32 = 1e-4;
+
+/// Reach of the first cast of a ray inside glass, m: a few wall thicknesses.
+const WALL_PROBE_M: f32 = 0.015;
 
 fn hash2(x: i64, y: i64) -> f32 {
     let mut h = (x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
@@ -138,7 +166,7 @@ fn hash2(x: i64, y: i64) -> f32 {
 }
 
 fn value_noise(x: f32, y: f32) -> f32 {
-    let (xi, yi) = (x.floor(), y.floor());
+    let (xi, yi) = (floor(x), floor(y));
     let (fx, fy) = (x - xi, y - yi);
     let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
     let (xi, yi) = (xi as i64, yi as i64);
@@ -164,7 +192,7 @@ fn texture(texture: Texture, albedo: [f32; 3], p: Vec3, n: Vec3) -> Vec3 {
             0.65 + 0.35 * grain * grain
         }
         Texture::Checker(size) => {
-            let parity = ((p.x / size).floor() + (p.y / size).floor()) as i64 & 1;
+            let parity = (floor(p.x / size) + floor(p.y / size)) as i64 & 1;
             if parity == 0 { 1.0 } else { 0.35 }
         }
         Texture::Noise(size) => 0.45 + 0.55 * value_noise(p.x / size, p.y / size),
@@ -209,20 +237,31 @@ struct Tracer<'a> {
 
 impl RenderScene {
     /// Radiance along `ray` without the point light's direct term, following glass up to
-    /// `depth` more interfaces; `throughput` is the share of it that reaches the pixel.
+    /// `depth` more interfaces; `throughput` is the share of it that reaches the pixel, and
+    /// `inside` says the ray travels inside glass.
     fn trace(
         &self,
         ray: &Ray,
         depth: u32,
         weight: f32,
         throughput: Vec3,
+        inside: bool,
         tracer: &mut Tracer,
     ) -> Vec3 {
         *tracer.rays += 1;
-        match self
-            .bvh
-            .cast_with(ray, EPS, f32::MAX, |_| true, tracer.stack)
-        {
+        // A ray inside glass almost always leaves through the wall it entered, within a few
+        // millimetres: a short cast finds that exit while the hierarchy's far boxes are
+        // culled, and only a ray that finds nothing so close is cast again in full. The hit
+        // is the same either way.
+        let stack = &mut *tracer.stack;
+        let hit = if inside {
+            self.bvh
+                .cast_with(ray, EPS, WALL_PROBE_M, |_| true, stack)
+                .or_else(|| self.bvh.cast_with(ray, EPS, f32::MAX, |_| true, stack))
+        } else {
+            self.bvh.cast_with(ray, EPS, f32::MAX, |_| true, stack)
+        };
+        match hit {
             Some(hit) => self.shade(ray, &hit, depth, weight, throughput, tracer),
             None => background(ray.direction),
         }
@@ -231,6 +270,7 @@ impl RenderScene {
     /// Radiance leaving the surface `hit` along `-ray`, less the point light's direct term:
     /// that term depends on the light being visible, so it is left as a [`ShadowQuery`]
     /// (all shadow rays are cast together afterwards, see [`bundle::light_visibility`]).
+    #[inline(always)]
     fn shade(
         &self,
         ray: &Ray,
@@ -298,6 +338,7 @@ impl RenderScene {
                             depth - 1,
                             weight * (1.0 - schlick),
                             throughput * share,
+                            entering,
                             tracer,
                         );
                         // The reflection is traced at the first interface only; deeper ones
@@ -309,6 +350,7 @@ impl RenderScene {
                                 depth - 1,
                                 weight * schlick,
                                 throughput * schlick,
+                                false,
                                 tracer,
                             )
                         } else {
@@ -317,7 +359,8 @@ impl RenderScene {
                         mirrored * schlick + transmitted * share + highlight
                     }
                     None => {
-                        self.trace(&reflected, depth - 1, weight, throughput, tracer) + highlight
+                        self.trace(&reflected, depth - 1, weight, throughput, !entering, tracer)
+                            + highlight
                     }
                 }
             }
@@ -344,7 +387,8 @@ static SRGB: std::sync::LazyLock<Vec<u8>> = std::sync::LazyLock::new(|| {
 });
 
 fn to_srgb(c: f32) -> u8 {
-    let k = (c.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as usize;
+    // Through `i32`, whose conversion is one instruction; the value is at most the table's.
+    let k = (c.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as i32 as usize;
     SRGB[k.min(SRGB_STEPS - 1)]
 }
 
@@ -359,6 +403,7 @@ struct Scratch {
     linear: Vec<Vec3>,
     queries: Vec<Vec<ShadowQuery>>,
     points: Vec<Vec3>,
+    placed: Vec<bundle::Placement>,
     visibility: Vec<f32>,
 }
 
@@ -379,10 +424,16 @@ struct RowOut<'a> {
 }
 
 /// `buffer` at length `n`, filled with `value` only where it was resized: for buffers whose
-/// every element is written next.
+/// every element is written next. A buffer too small is allocated anew with `vec!`, which
+/// asks the allocator for zeroed memory when `value` is zero: a fresh frame's pages are then
+/// not written twice.
 fn fit<T: Clone>(buffer: &mut Vec<T>, n: usize, value: T) {
     if buffer.len() != n {
-        reset(buffer, n, value);
+        if buffer.capacity() < n {
+            *buffer = vec![value; n];
+        } else {
+            reset(buffer, n, value);
+        }
     }
 }
 
@@ -390,6 +441,47 @@ fn fit<T: Clone>(buffer: &mut Vec<T>, n: usize, value: T) {
 pub(super) fn reset<T: Clone>(buffer: &mut Vec<T>, n: usize, value: T) {
     buffer.clear();
     buffer.resize(n, value);
+}
+
+/// Blends row `v` of the raw depth across depth edges of the true depth `gt`: the flying
+/// pixels of a real sensor.
+fn flying_pixels(v: usize, raw: &mut [f32], gt: &[f32], h: usize, seed: u64) {
+    let w = raw.len();
+    let row = &gt[v * w..(v + 1) * w];
+    let above = v.checked_sub(1).map(|a| &gt[a * w..(a + 1) * w]);
+    let below = (v + 1 < h).then(|| &gt[(v + 1) * w..(v + 2) * w]);
+    for (u, raw) in raw.iter_mut().enumerate() {
+        let z = row[u];
+        if *raw == 0.0 || z == 0.0 {
+            continue;
+        }
+        // The farthest 4-neighbour across a depth edge, if any.
+        let mut far = 0.0f32;
+        let mut across = |n: f32| {
+            if n > 0.0 && (n - z).abs() as f64 > FLYING_PIXEL_JUMP_M {
+                far = far.max(n);
+            }
+        };
+        if u + 1 < w {
+            across(row[u + 1]);
+        }
+        if u > 0 {
+            across(row[u - 1]);
+        }
+        if let Some(below) = below {
+            across(below[u]);
+        }
+        if let Some(above) = above {
+            across(above[u]);
+        }
+        if far > 0.0 {
+            let mut rng = PixelRng::new(seed ^ 0xf1_f1, (v * w + u) as u64);
+            if rng.uniform() < FLYING_PIXEL_PROBABILITY {
+                let a = rng.uniform() as f32;
+                *raw = a * *raw + (1.0 - a) * far;
+            }
+        }
+    }
 }
 
 /// Renders `scene` from `world_from_camera` (optical frame: z forward, x right, y down).
@@ -470,6 +562,7 @@ fn render_with(
         linear,
         queries,
         points,
+        placed,
         visibility,
     } = scratch;
     bundle::camera_hits(
@@ -557,7 +650,7 @@ fn render_with(
                 let mut rng = PixelRng::new(seed, k as u64);
                 let noisy = |z: f64, rng: &mut PixelRng| {
                     let z = z + l515_sigma_m(z) * rng.gaussian();
-                    ((z / L515_QUANTUM_M).round() * L515_QUANTUM_M).max(0.0)
+                    (round_half_away(z / L515_QUANTUM_M) * L515_QUANTUM_M).max(0.0)
                 };
                 match scene.surfaces[scene.surface_of[hit.triangle as usize] as usize] {
                     Surface::Opaque { .. } => {
@@ -597,82 +690,73 @@ fn render_with(
         })
         .sum();
 
-    // Shadow rays, all to the light: binned around it.
-    points.clear();
-    points.par_extend(
-        queries
-            .par_iter()
-            .flat_map_iter(|row| row.iter().map(|q| q.point)),
-    );
-    bundle::light_visibility(
-        &scene.triangles,
-        |t| scene.is_glass(t),
-        scene.light.position,
-        points,
-        GLASS_TRANSMISSION,
-        EPS,
-        light_scratch,
-        visibility,
-    );
-    frame.rays_cast = traced + points.len() as u64;
-    // Each row adds its points' light and converts to sRGB.
+    // Shadow rays, all to the light: their points in row order, binned around it.
     let mut offsets = Vec::with_capacity(h);
     let mut offset = 0;
     for row in queries.iter() {
         offsets.push(offset);
         offset += row.len();
     }
+    fit(points, offset, Vec3::ZERO);
+    fit(placed, offset, (0, 0.0, 0.0));
+    let mut row_slices = Vec::with_capacity(h);
+    let (mut rest_points, mut rest_placed) = (&mut points[..], &mut placed[..]);
+    for row in queries.iter() {
+        let (p, r) = std::mem::take(&mut rest_points).split_at_mut(row.len());
+        let (q, s) = std::mem::take(&mut rest_placed).split_at_mut(row.len());
+        (rest_points, rest_placed) = (r, s);
+        row_slices.push((p, q));
+    }
+    let light = scene.light.position;
+    let extents = queries
+        .par_iter()
+        .zip(row_slices)
+        .map(|(row, (points, placed))| {
+            let mut extents = bundle::FaceExtents::default();
+            for ((query, point), place) in row.iter().zip(points).zip(placed) {
+                *point = query.point;
+                *place = bundle::place(light, query.point);
+                extents.add(*place);
+            }
+            extents
+        })
+        .reduce(bundle::FaceExtents::default, bundle::FaceExtents::merge);
+    bundle::light_visibility(
+        &scene.triangles,
+        |t| scene.is_glass(t),
+        scene.light.position,
+        points,
+        placed,
+        &extents,
+        GLASS_TRANSMISSION,
+        EPS,
+        light_scratch,
+        visibility,
+    );
+    frame.rays_cast = traced + points.len() as u64;
+    // Each row adds its points' light and converts to sRGB, and with the `l515` profile
+    // blends its flying pixels.
     fit(&mut frame.rgb, w * h, [0; 3]);
+    let gt = &frame.depth_gt;
     frame
         .rgb
         .par_chunks_mut(w)
         .zip(linear.par_chunks_mut(w))
+        .zip(frame.depth_raw.par_chunks_mut(w))
         .zip(queries.par_iter())
         .zip(offsets)
         .enumerate()
-        .for_each(|(v, (((rgb, linear), queries), offset))| {
+        .for_each(|(v, ((((rgb, linear), raw), queries), offset))| {
             for (query, light) in queries.iter().zip(&visibility[offset..]) {
                 linear[query.pixel as usize - v * w] += query.gain * *light;
             }
             for (out, colour) in rgb.iter_mut().zip(linear.iter()) {
                 *out = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
             }
+            if profile == DepthProfile::L515 {
+                flying_pixels(v, raw, gt, h, seed);
+            }
         });
-
-    // Flying pixels: blends across depth edges.
-    if profile == DepthProfile::L515 {
-        let gt = &frame.depth_gt;
-        frame
-            .depth_raw
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(v, raw)| {
-                for (u, raw) in raw.iter_mut().enumerate() {
-                    let i = v * w + u;
-                    if *raw == 0.0 || gt[i] == 0.0 {
-                        continue;
-                    }
-                    let neighbour = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
-                        .into_iter()
-                        .filter_map(|(du, dv)| {
-                            let (nu, nv) = (u as i64 + du, v as i64 + dv);
-                            (nu >= 0 && nv >= 0 && (nu as usize) < w && (nv as usize) < h)
-                                .then(|| gt[nv as usize * w + nu as usize])
-                        })
-                        .filter(|&z| z > 0.0 && (z - gt[i]).abs() as f64 > FLYING_PIXEL_JUMP_M)
-                        .fold(None, |best: Option<f32>, z| {
-                            Some(best.map_or(z, |b| b.max(z)))
-                        });
-                    if let Some(far) = neighbour {
-                        let mut rng = PixelRng::new(seed ^ 0xf1_f1, i as u64);
-                        if rng.uniform() < FLYING_PIXEL_PROBABILITY {
-                            let a = rng.uniform() as f32;
-                            *raw = a * *raw + (1.0 - a) * far;
-                        }
-                    }
-                }
-            });
-    }
 
     // Per object: visible pixels and their box.
     let mut boxes: Vec<(u32, Option<[u32; 4]>)> = vec![(0, None); scene.objects.len() + 1];
