@@ -283,6 +283,8 @@ fn raster_band(
 
 /// Cells per side of the busiest cube-map faces around the light.
 const LIGHT_GRID: usize = 256;
+/// Points per parallel task where points are processed in chunks.
+const CHUNK: usize = 8192;
 /// Shadow rays per cell the grids aim at.
 const POINTS_PER_CELL: f64 = 16.0;
 /// Distance from the light inside which triangles are ignored, m.
@@ -440,6 +442,7 @@ fn cell_rectangles(
 /// Buffers of [`light_visibility`], kept between frames.
 #[derive(Default)]
 pub(super) struct LightScratch {
+    placed: Vec<(usize, f32, f32)>,
     point_cell: Vec<u32>,
     occupied: Vec<bool>,
     pairs: Vec<(u32, u32)>,
@@ -451,50 +454,9 @@ pub(super) struct LightScratch {
     prepared: Vec<FixedOriginTriangle>,
 }
 
-/// Where the shadow ray of a point falls on the cube map around the light: the face, and
-/// its coordinates there.
-pub(super) type Placement = (usize, f32, f32);
-
-/// The [`Placement`] of the shadow ray between `light` and `point`.
-pub(super) fn place(light: Vec3, point: Vec3) -> Placement {
-    face_of(point - light)
-}
-
-/// Per cube-map face, how many shadow rays fall on it and the bounds of their coordinates.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct FaceExtents([(usize, [f32; 2], [f32; 2]); 6]);
-
-impl Default for FaceExtents {
-    fn default() -> Self {
-        Self([(0, [f32::MAX; 2], [f32::MIN; 2]); 6])
-    }
-}
-
-impl FaceExtents {
-    /// Counts one placed ray.
-    pub(super) fn add(&mut self, (face, a, b): Placement) {
-        let (n, min, max) = &mut self.0[face];
-        *n += 1;
-        *min = [min[0].min(a), min[1].min(b)];
-        *max = [max[0].max(a), max[1].max(b)];
-    }
-
-    /// The extents of both sets of rays.
-    pub(super) fn merge(mut self, other: Self) -> Self {
-        for (x, y) in self.0.iter_mut().zip(other.0) {
-            x.0 += y.0;
-            x.1 = [x.1[0].min(y.1[0]), x.1[1].min(y.1[1])];
-            x.2 = [x.2[0].max(y.2[0]), x.2[1].max(y.2[1])];
-        }
-        self
-    }
-}
-
 /// Light reaching each of `points` from `light`, into `visibility`: 0 behind an opaque
 /// triangle, else `transmission` per glass triangle crossed. The segment stops `clearance`
-/// short of the point, as a shadow ray leaving the surface would start. `placed` holds each
-/// point's [`place`], and `extents` their [`FaceExtents`]: the caller finds them where it
-/// makes the points.
+/// short of the point, as a shadow ray leaving the surface would start.
 #[allow(
     clippy::too_many_arguments,
     reason = "the scene, the rays, and the buffers"
@@ -504,14 +466,13 @@ pub(super) fn light_visibility(
     glass: impl Fn(u32) -> bool + Sync,
     light: Vec3,
     points: &[Vec3],
-    placed: &[Placement],
-    extents: &FaceExtents,
     transmission: f32,
     clearance: f32,
     scratch: &mut LightScratch,
     visibility: &mut Vec<f32>,
 ) {
     let LightScratch {
+        placed,
         point_cell,
         occupied,
         pairs,
@@ -522,6 +483,34 @@ pub(super) fn light_visibility(
         packets,
         prepared,
     } = scratch;
+    // Each point's face and coordinates, and per face the points' count and bounds.
+    type Extents = [(usize, [f32; 2], [f32; 2]); 6];
+    let empty: Extents = [(0, [f32::MAX; 2], [f32::MIN; 2]); 6];
+    super::fit(placed, points.len(), (0, 0.0, 0.0));
+    let chunks: Vec<Extents> = placed
+        .par_chunks_mut(CHUNK)
+        .zip(points.par_chunks(CHUNK))
+        .map(|(placed, points)| {
+            let mut extents = empty;
+            for (slot, &p) in placed.iter_mut().zip(points) {
+                let (f, a, b) = face_of(p - light);
+                *slot = (f, a, b);
+                let (n, min, max) = &mut extents[f];
+                *n += 1;
+                *min = [min[0].min(a), min[1].min(b)];
+                *max = [max[0].max(a), max[1].max(b)];
+            }
+            extents
+        })
+        .collect();
+    let mut extents = empty;
+    for chunk in chunks {
+        for (x, y) in extents.iter_mut().zip(chunk) {
+            x.0 += y.0;
+            x.1 = [x.1[0].min(y.1[0]), x.1[1].min(y.1[1])];
+            x.2 = [x.2[0].max(y.2[0]), x.2[1].max(y.2[1])];
+        }
+    }
     // One grid per face over the rays that fall on it, finer where there are more.
     let mut grids = [FaceGrid {
         base: 0,
@@ -531,7 +520,7 @@ pub(super) fn light_visibility(
         scale: [0.0; 2],
     }; 6];
     let mut cell_count = 0;
-    for (grid, &(n, min, max)) in grids.iter_mut().zip(&extents.0) {
+    for (grid, (n, min, max)) in grids.iter_mut().zip(extents) {
         let side = ((n as f64 / POINTS_PER_CELL).sqrt().ceil() as usize).clamp(1, LIGHT_GRID);
         let cells = if n == 0 { [1, 1] } else { [side, side] };
         *grid = FaceGrid {
@@ -556,7 +545,7 @@ pub(super) fn light_visibility(
 
     // Every (cell, triangle) pair with points in the cell, in triangle order, found in
     // parallel from each triangle's cell rectangles; then triangles by cell (counting sort).
-    let face_has_points = extents.0.map(|(n, _, _)| n > 0);
+    let face_has_points = extents.map(|(n, _, _)| n > 0);
     let occupied = &*occupied;
     pairs.clear();
     pairs.par_extend(triangles.par_iter().enumerate().flat_map_iter(|(t, tri)| {
@@ -758,19 +747,12 @@ mod tests {
                     )
             })
             .collect();
-        let placed: Vec<Placement> = points.iter().map(|&p| place(light, p)).collect();
-        let mut extents = FaceExtents::default();
-        for &p in &placed {
-            extents.add(p);
-        }
         let mut visibility = Vec::new();
         light_visibility(
             &triangles,
             glass,
             light,
             &points,
-            &placed,
-            &extents,
             0.5,
             1e-4,
             &mut LightScratch::default(),

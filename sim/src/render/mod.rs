@@ -403,7 +403,6 @@ struct Scratch {
     linear: Vec<Vec3>,
     queries: Vec<Vec<ShadowQuery>>,
     points: Vec<Vec3>,
-    placed: Vec<bundle::Placement>,
     visibility: Vec<f32>,
 }
 
@@ -562,7 +561,6 @@ fn render_with(
         linear,
         queries,
         points,
-        placed,
         visibility,
     } = scratch;
     bundle::camera_hits(
@@ -698,36 +696,26 @@ fn render_with(
         offset += row.len();
     }
     fit(points, offset, Vec3::ZERO);
-    fit(placed, offset, (0, 0.0, 0.0));
-    let mut row_slices = Vec::with_capacity(h);
-    let (mut rest_points, mut rest_placed) = (&mut points[..], &mut placed[..]);
+    let mut row_points = Vec::with_capacity(h);
+    let mut rest = &mut points[..];
     for row in queries.iter() {
-        let (p, r) = std::mem::take(&mut rest_points).split_at_mut(row.len());
-        let (q, s) = std::mem::take(&mut rest_placed).split_at_mut(row.len());
-        (rest_points, rest_placed) = (r, s);
-        row_slices.push((p, q));
+        let (these, others) = std::mem::take(&mut rest).split_at_mut(row.len());
+        row_points.push(these);
+        rest = others;
     }
-    let light = scene.light.position;
-    let extents = queries
+    queries
         .par_iter()
-        .zip(row_slices)
-        .map(|(row, (points, placed))| {
-            let mut extents = bundle::FaceExtents::default();
-            for ((query, point), place) in row.iter().zip(points).zip(placed) {
+        .zip(row_points)
+        .for_each(|(row, points)| {
+            for (query, point) in row.iter().zip(points) {
                 *point = query.point;
-                *place = bundle::place(light, query.point);
-                extents.add(*place);
             }
-            extents
-        })
-        .reduce(bundle::FaceExtents::default, bundle::FaceExtents::merge);
+        });
     bundle::light_visibility(
         &scene.triangles,
         |t| scene.is_glass(t),
         scene.light.position,
         points,
-        placed,
-        &extents,
         GLASS_TRANSMISSION,
         EPS,
         light_scratch,
