@@ -22,9 +22,14 @@
 //! - [`classifier`]: the category head on each found object's patch;
 //! - [`segmentation_training`]: its truth, loss and training run, and mask AP.
 //!
+//! The robot's interface: [`observation`] defines what a camera gives ([`Observation`]),
+//! what an estimator returns ([`Detection`]) and the [`Estimator`] trait;
+//! [`camera_estimator`] is TransNet behind the segmentation as one.
+//!
 //! Like `clearbench-robot`, this crate never depends on the simulator: it would run on a real
 //! Fetch.
 
+pub mod camera_estimator;
 pub mod classifier;
 pub mod dataset;
 mod error;
@@ -32,6 +37,7 @@ pub mod evaluation;
 pub mod losses;
 pub mod metrics;
 pub mod nets;
+pub mod observation;
 pub mod patch;
 pub mod point_cloud;
 pub mod pose_geometry;
@@ -48,6 +54,7 @@ pub use burn::tensor::Device;
 pub use dataset::{CATEGORY_NAMES, DatasetInfo, ObjectAnnotation, Pose, RgbdImage};
 pub use error::PerceptionError;
 pub use metrics::{DepthAccumulator, DepthMetrics, NormalAccumulator, NormalMetrics};
+pub use observation::{Detection, Estimator, Mask, Observation};
 pub use patch::{PATCH_MARGIN, PATCH_SIZE, Patch, PatchBox, ray_direction};
 pub use stage1::{PatchEstimate, Stage1, Stage1Config, Stage1Input, Stage1Model, WeightsPath};
 pub use training::{Sample, TrainOptions, TrainTarget};
