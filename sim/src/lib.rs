@@ -13,6 +13,7 @@
 
 mod convert;
 mod error;
+pub mod layout;
 pub mod objects;
 pub mod render;
 mod robot;

@@ -178,7 +178,9 @@ impl SimWorld {
             )?);
         }
 
-        let mut placed: Vec<([f64; 2], f64)> = Vec::new();
+        // Objects without a pose: anywhere in the placement region, 2 cm apart.
+        let table_z = spec.table.as_ref().map_or(0.0, TableSpec::top_z);
+        let mut layout = crate::layout::Layout::new(table_z, 0.02, 200);
         for placement in &spec.objects {
             let object_spec =
                 find_object(&placement.instance).ok_or_else(|| SimError::UnknownObject {
@@ -193,7 +195,7 @@ impl SimWorld {
             let model = ObjectModel::new(&object_spec);
             let pose = match placement.world_from_object {
                 Some(pose) => pose,
-                None => world.random_placement(&model, &mut placed, &mut rng),
+                None => layout.place(&model, spec.placement_region_m, None, &mut rng),
             };
             world.insert_object(model, &pose)?;
         }
@@ -214,34 +216,6 @@ impl SimWorld {
     }
 
     /// An upright pose at a free spot of the placement region, 1 mm above the table.
-    fn random_placement(
-        &self,
-        model: &ObjectModel,
-        placed: &mut Vec<([f64; 2], f64)>,
-        rng: &mut ChaCha8Rng,
-    ) -> Isometry3<f64> {
-        let [x0, x1, y0, y1] = self.spec.placement_region_m;
-        let radius = model.size()[0] / 2.0;
-        let table_z = self.spec.table.as_ref().map_or(0.0, TableSpec::top_z);
-        let mut xy = [x0, y0];
-        // Rejection sampling; after 200 tries the last draw is used even if it overlaps.
-        for _ in 0..200 {
-            xy = [rng.random_range(x0..=x1), rng.random_range(y0..=y1)];
-            let clear = placed.iter().all(|(p, r)| {
-                ((p[0] - xy[0]).powi(2) + (p[1] - xy[1]).powi(2)).sqrt() > r + radius + 0.02
-            });
-            if clear {
-                break;
-            }
-        }
-        placed.push((xy, radius));
-        let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-        Isometry3::from_parts(
-            Translation3::new(xy[0], xy[1], table_z + model.size()[2] / 2.0 + 0.001),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
-        )
-    }
-
     fn insert_object(&mut self, model: ObjectModel, pose: &Isometry3<f64>) -> Result<(), SimError> {
         let pieces = model
             .convex_pieces(&self.spec.decomposition)
