@@ -16,6 +16,9 @@ pub enum TaskError {
     /// From the simulator.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// No assets folder (the Fetch URDF, the shipped weights) where clearbench looks.
+    #[error(transparent)]
+    Assets(#[from] crate::AssetsError),
     /// An episode used up its simulated-time budget.
     #[error("timeout: the episode used up its budget of {budget_secs} s of simulated time")]
     Timeout {

@@ -18,6 +18,7 @@
 //! Errors are [`TaskError`]s caused by the user's input; the binary prints them on one line
 //! and exits with code 2.
 
+mod assets;
 mod bench;
 mod chart;
 mod control;
@@ -36,6 +37,7 @@ mod transnet_source;
 mod urdf_info;
 mod view_cmd;
 
+pub use assets::{ASSETS_ENV, AssetsError, assets_dir};
 pub use bench::{
     BenchOptions, BenchTask, EpisodeResult, PLACE_TARGET_XY, Rate, bench, merge_results,
     parse_shard, results_table, run_one,

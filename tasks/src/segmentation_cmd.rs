@@ -19,9 +19,9 @@ use serde_json::Value;
 use crate::TaskError;
 use crate::stage1_cmd::{RunProgress, bar, check_fresh, check_run};
 
-/// The shipped segmentation weights.
+/// The shipped segmentation weights, in the assets folder of [`crate::assets_dir`].
 pub fn default_segmentation_weights() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/segmentation")
+    crate::assets::asset(crate::assets::SEGMENTATION_WEIGHTS)
 }
 
 /// Which masks cut the objects out.

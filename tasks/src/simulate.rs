@@ -47,9 +47,10 @@ pub struct SimulateReport {
     pub warnings: Vec<String>,
 }
 
-/// The default robot description shipped in `assets/`.
+/// The default robot description, clearbench's Fetch in the assets folder of
+/// [`crate::assets_dir`].
 pub fn default_fetch_urdf() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf")
+    crate::assets::asset(crate::assets::FETCH_URDF)
 }
 
 /// Builds the scene and steps it for `options.seconds`.

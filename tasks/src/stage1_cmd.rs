@@ -13,25 +13,26 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
 
 use crate::TaskError;
+use crate::assets::{BASELINE_WEIGHTS, POSE_WEIGHTS, RERUN_LAYOUT, STAGE1_WEIGHTS, asset};
 
-/// The shipped stage-1 weights.
+/// The shipped stage-1 weights, in the assets folder of [`crate::assets_dir`].
 pub fn default_stage1_weights() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage1")
+    asset(STAGE1_WEIGHTS)
 }
 
-/// The shipped stage-2 weights.
+/// The shipped stage-2 weights, in the assets folder.
 pub fn default_pose_weights() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage2")
+    asset(POSE_WEIGHTS)
 }
 
-/// The shipped baseline weights (3D-GCN on the plain point cloud).
+/// The shipped baseline weights (3D-GCN on the plain point cloud), in the assets folder.
 pub fn default_baseline_weights() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/baseline")
+    asset(BASELINE_WEIGHTS)
 }
 
-/// The Rerun viewer layout for episode recordings, `assets/rerun/episode.rbl`.
+/// The Rerun viewer layout for episode recordings, `rerun/episode.rbl` in the assets folder.
 pub fn rerun_layout() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/rerun/episode.rbl")
+    asset(RERUN_LAYOUT)
 }
 
 pub(crate) fn bar(len: usize, template: &str) -> ProgressBar {
