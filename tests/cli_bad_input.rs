@@ -1,6 +1,8 @@
 //! Bad input to the `clearbench` commands (URDFs, flags, weights, datasets) gives one clear
 //! line naming the culprit and exit code 2, never a panic.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -115,7 +117,11 @@ fn bad_simulate_values_name_the_flag() {
 
 #[test]
 fn manufacturer_urdf_loads_with_warnings_and_json_has_every_link() {
-    let reference = repo().join("../shared/reference");
+    let Some(reference) =
+        common::reference_dir("manufacturer_urdf_loads_with_warnings_and_json_has_every_link")
+    else {
+        return;
+    };
     let out = Command::new(env!("CARGO_BIN_EXE_clearbench"))
         .args([
             "urdf",

@@ -1,6 +1,8 @@
 //! clearbench's own Fetch URDF and the manufacturer's give the same `world_from_link` for every
 //! link they share, at seeded random configurations within the joint limits.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use clearbench_robot::{KinematicsData, PackagePath, RobotModel, UrdfDocument, forward_kinematics};
@@ -12,19 +14,22 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn reference_dir() -> PathBuf {
-    repo().join("../shared/reference")
-}
-
-fn load(path: &Path) -> Result<RobotModel, Box<dyn std::error::Error>> {
-    let packages = PackagePath::new([reference_dir()]);
+fn load(path: &Path, reference: &Path) -> Result<RobotModel, Box<dyn std::error::Error>> {
+    let packages = PackagePath::new([reference.to_path_buf()]);
     Ok(UrdfDocument::load(path, &packages)?.model()?)
 }
 
 #[test]
 fn our_fetch_matches_the_manufacturers_kinematics() -> Result<(), Box<dyn std::error::Error>> {
-    let ours = load(&repo().join("assets/robots/fetch/fetch.urdf"))?;
-    let theirs = load(&reference_dir().join("fetch_description/robots/fetch.urdf"))?;
+    let Some(reference) = common::reference_dir("our_fetch_matches_the_manufacturers_kinematics")
+    else {
+        return Ok(());
+    };
+    let ours = load(&repo().join("assets/robots/fetch/fetch.urdf"), &reference)?;
+    let theirs = load(
+        &reference.join("fetch_description/robots/fetch.urdf"),
+        &reference,
+    )?;
     let shared_links: Vec<&str> = theirs
         .links
         .iter()
@@ -73,9 +78,14 @@ fn our_fetch_matches_the_manufacturers_kinematics() -> Result<(), Box<dyn std::e
 #[test]
 fn manufacturers_urdf_loads_with_warnings_for_its_missing_visual_meshes()
 -> Result<(), Box<dyn std::error::Error>> {
-    let packages = PackagePath::new([reference_dir()]);
+    let Some(reference) = common::reference_dir(
+        "manufacturers_urdf_loads_with_warnings_for_its_missing_visual_meshes",
+    ) else {
+        return Ok(());
+    };
+    let packages = PackagePath::new([reference.clone()]);
     let doc = UrdfDocument::load(
-        &reference_dir().join("fetch_description/robots/fetch.urdf"),
+        &reference.join("fetch_description/robots/fetch.urdf"),
         &packages,
     )?;
     let missing: Vec<String> = doc.warnings.iter().map(ToString::to_string).collect();
