@@ -2,6 +2,8 @@
 //!
 //! User errors (bad files, flags, joint values) print one line and exit with code 2.
 
+mod flags;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -17,13 +19,14 @@ use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
     BenchOptions, BenchTask, EpisodeResult, Masks, PoseSource, RenderOptions, SimulateOptions,
-    TaskError, Trial, ViewTarget, bench, calibrate_silhouette, default_baseline_weights,
-    default_fetch_urdf, default_pose_weights, default_segmentation_weights, default_stage1_weights,
-    demo_reach, eval_depth, eval_pose, eval_segmentation, evaluation_json, evaluation_table,
-    export_meshes, merge_results, objects_table, parse_joint_values, parse_shard, pose_json,
-    pose_table, render_scene, replay_mcap, rerun_layout, rerun_on_path, results_table, run_one,
-    segmentation_json, segmentation_table, simulate, train_classifier_cmd, train_segmentation_cmd,
-    train_stage1, train_stage2, train_trial, urdf_report, write_frame,
+    TaskError, Trial, ViewTarget, assets_dir, bench, calibrate_silhouette,
+    default_baseline_weights, default_fetch_urdf, default_pose_weights,
+    default_segmentation_weights, default_stage1_weights, demo_reach, eval_depth, eval_pose,
+    eval_segmentation, evaluation_json, evaluation_table, export_meshes, merge_results,
+    objects_table, parse_joint_values, parse_shard, pose_json, pose_table, render_scene,
+    replay_mcap, rerun_layout, rerun_on_path, results_table, run_one, segmentation_json,
+    segmentation_table, simulate, train_classifier_cmd, train_segmentation_cmd, train_stage1,
+    train_stage2, train_trial, urdf_report, write_frame,
 };
 
 /// clearbench: a simulated manipulation testbed for transparent objects.
@@ -98,6 +101,7 @@ enum PoseSourceArg {
 struct ListArgs {
     /// Episodes per object category.
     #[arg(long, default_value_t = 20)]
+    #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
     episodes: usize,
     /// Seed of the episode list.
     #[arg(long, default_value_t = 0)]
@@ -107,12 +111,15 @@ struct ListArgs {
     pose_source: PoseSourceArg,
     /// noisy-oracle: translation noise σ, m.
     #[arg(long, default_value_t = 0.01)]
+    #[arg(value_parser = flags::finite_non_negative, allow_negative_numbers = true)]
     noise_translation: f64,
     /// noisy-oracle: rotation noise σ, degrees.
     #[arg(long, default_value_t = 5.0)]
+    #[arg(value_parser = flags::finite_non_negative, allow_negative_numbers = true)]
     noise_rotation: f64,
     /// noisy-oracle: relative scale noise σ.
     #[arg(long, default_value_t = 0.05)]
+    #[arg(value_parser = flags::finite_non_negative, allow_negative_numbers = true)]
     noise_scale: f64,
     /// Object categories (the cups), comma separated.
     #[arg(long, default_value = "water_cup,wine_cup")]
@@ -122,6 +129,7 @@ struct ListArgs {
     split: SplitArg,
     /// Simulated-time budget of one episode, s; past it the episode fails as "timeout".
     #[arg(long, default_value_t = 60.0)]
+    #[arg(value_parser = flags::finite_positive, allow_negative_numbers = true)]
     budget_secs: f64,
     /// transnet and baseline: masks the objects are cut out with, predicted (the learned
     /// segmentation) or gt (the renderer's).
@@ -136,6 +144,7 @@ struct BenchArgs {
     list: ListArgs,
     /// Episodes run in parallel.
     #[arg(long, default_value_t = 2)]
+    #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
     jobs: usize,
     /// Run only shard K of N (1-based) of the episode list, for array jobs.
     #[arg(long, value_name = "K/N")]
@@ -201,6 +210,7 @@ enum DemoCommand {
     Reach {
         /// Side of the square, m.
         #[arg(long, default_value_t = 0.3)]
+        #[arg(value_parser = flags::finite_positive, allow_negative_numbers = true)]
         side: f64,
         /// The robot's URDF (default: clearbench's Fetch).
         #[arg(long)]
@@ -302,10 +312,10 @@ enum Command {
         #[arg(long, default_value_t = 480)]
         height: u32,
         /// Focal length fx, px (default: the L515-like 601.3).
-        #[arg(long)]
+        #[arg(long, value_parser = flags::finite_positive, allow_negative_numbers = true)]
         fx: Option<f64>,
         /// Focal length fy, px.
-        #[arg(long)]
+        #[arg(long, value_parser = flags::finite_positive, allow_negative_numbers = true)]
         fy: Option<f64>,
         /// Output folder.
         #[arg(long, default_value = "out/render")]
@@ -318,6 +328,7 @@ enum Command {
         out: PathBuf,
         /// Number of images.
         #[arg(long, default_value_t = 1000)]
+        #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
         images: usize,
         /// Object instances from this split.
         #[arg(long, value_enum, default_value = "train")]
@@ -327,6 +338,7 @@ enum Command {
         seed: u64,
         /// Images rendered in parallel.
         #[arg(long, default_value_t = 2)]
+        #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
         jobs: usize,
         /// Depth sensor profile: l515 or ideal.
         #[arg(long, default_value = "l515")]
@@ -343,6 +355,7 @@ enum Command {
         data: PathBuf,
         /// Optimizer steps.
         #[arg(long, default_value_t = 3000)]
+        #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
         steps: usize,
         /// Output folder of the weights (NAME.bpk), their config (NAME.json), the run's
         /// options (NAME.train.json) and its checkpoint.
@@ -362,7 +375,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Patches (stage 1, default 8) or objects (pose, default 16) per step.
-        #[arg(long)]
+        #[arg(long, value_parser = flags::at_least_one, allow_negative_numbers = true)]
         batch: Option<usize>,
         /// pose: folder of the stage-1 weights whose estimates it learns from (default: the
         /// shipped assets/weights/stage1).
@@ -378,9 +391,11 @@ enum Command {
         trial: Option<usize>,
         /// AdamW learning rate at the start (cosine decay to a tenth of it).
         #[arg(long, default_value_t = 1e-3)]
+        #[arg(value_parser = flags::finite_positive, allow_negative_numbers = true)]
         lr: f64,
         /// Steps between checkpoints.
         #[arg(long, default_value_t = 250)]
+        #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
         checkpoint_every: usize,
     },
     /// Score stage 1 on a test dataset: the paper's Table 4 (depth and normal accuracy on the
@@ -451,6 +466,10 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Print the assets folder in use (the Fetch URDF, the shipped weights): CLEARBENCH_ASSETS,
+    /// else an assets/ folder beside the executable or above it, else
+    /// <exe dir>/../share/clearbench/assets, else the source tree's.
+    Assets,
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {
         /// Also write every instance's mesh as OBJ into this directory.
@@ -461,6 +480,7 @@ enum Command {
     Simulate {
         /// Simulated seconds.
         #[arg(long, default_value_t = 5.0)]
+        #[arg(value_parser = flags::finite_non_negative, allow_negative_numbers = true)]
         seconds: f64,
         /// Seed for the choice and placement of objects.
         #[arg(long, default_value_t = 0)]
@@ -487,6 +507,9 @@ enum Command {
 }
 
 fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
+    if reads_shipped_assets(&cli.command) {
+        assets_dir()?;
+    }
     match cli.command {
         Command::Urdf {
             file,
@@ -976,6 +999,7 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
                 println!("  {}", f.display());
             }
         }
+        Command::Assets => println!("{}", assets_dir()?.display()),
         Command::Objects { export } => {
             print!("{}", objects_table());
             if let Some(dir) = export {
@@ -1027,6 +1051,41 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
         }
     }
     Ok(())
+}
+
+/// Whether `command` reads the shipped assets (clearbench's Fetch, the weights), so that it
+/// first checks they are found, and otherwise fails with the folders searched.
+fn reads_shipped_assets(command: &Command) -> bool {
+    match command {
+        Command::Urdf { .. } | Command::Objects { .. } | Command::Dataset { .. } => false,
+        Command::Bench(BenchCommand::Chart { .. } | BenchCommand::Merge { .. }) => false,
+        Command::Bench(BenchCommand::PickPlace(_) | BenchCommand::Pour(_))
+        | Command::Assets
+        | Command::Episode { .. }
+        | Command::Render { .. } => true,
+        Command::View { task, .. } => task.is_some(),
+        Command::Demo(DemoCommand::Reach { urdf, .. }) | Command::Simulate { urdf, .. } => {
+            urdf.is_none()
+        }
+        Command::Train { target, stage1, .. } => {
+            matches!(target, TrainArg::Pose | TrainArg::Silhouette) && stage1.is_none()
+        }
+        Command::EvalDepth { weights, .. } | Command::EvalSegmentation { weights, .. } => {
+            weights.is_none()
+        }
+        Command::EvalPose {
+            weights,
+            stage1,
+            masks,
+            segmentation,
+            method,
+            ..
+        } => {
+            (weights.is_none() && matches!(method.as_str(), "transnet" | "baseline"))
+                || stage1.is_none()
+                || (masks.as_str() == "predicted" && segmentation.is_none())
+        }
+    }
 }
 
 /// The benchmark options of `task` and `list` (one job, output in out/bench, every shard,
@@ -1109,7 +1168,10 @@ fn print_episode(result: &EpisodeResult) {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => return flags::print_parse_error(&error),
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {

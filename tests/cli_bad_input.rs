@@ -175,7 +175,7 @@ fn bad_render_input_is_rejected_without_leaving_files() {
 fn bad_bench_flags_are_rejected() {
     assert_one_line_error(&["bench", "pick-place", "--episodes", "0"], "--episodes");
     assert_one_line_error(&["bench", "pick-place", "--objects", "mug"], "mug");
-    assert_one_line_error(&["bench", "pick-place", "--jobs", "0"], "--jobs 0");
+    assert_one_line_error(&["bench", "pick-place", "--jobs", "0"], "--jobs");
     assert_one_line_error(
         &[
             "bench",
@@ -328,4 +328,65 @@ fn bad_stage2_input_names_the_file_or_flag() {
     let d = dir.display().to_string();
     assert_one_line_error(&["eval-pose", "--weights", &d], "pose.bpk");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn non_finite_or_negative_noise_names_the_flag() {
+    for flag in ["--noise-translation", "--noise-rotation", "--noise-scale"] {
+        for value in ["inf", "NaN", "-0.1", "-1e9", "abc"] {
+            let arg = format!("{flag}={value}");
+            assert_one_line_error(
+                &["bench", "pick-place", "--pose-source", "noisy-oracle", &arg],
+                flag,
+            );
+        }
+        // A negative number as the next word is the flag's value, not another flag.
+        assert_one_line_error(&["episode", "pick-place", flag, "-0.5"], flag);
+    }
+}
+
+#[test]
+fn a_budget_must_be_finite_and_positive() {
+    for value in ["NaN", "inf", "0", "-1"] {
+        let arg = format!("--budget-secs={value}");
+        assert_one_line_error(&["bench", "pour", &arg], "--budget-secs");
+        assert_one_line_error(&["episode", "pour", &arg], "--budget-secs");
+    }
+}
+
+#[test]
+fn zero_episodes_is_refused_by_every_command_that_runs_episodes() {
+    assert_one_line_error(&["bench", "pour", "--episodes", "0"], "--episodes");
+    assert_one_line_error(&["episode", "pick-place", "--episodes", "0"], "--episodes");
+    assert_one_line_error(
+        &["view", "--task", "pick-place", "--episodes", "0"],
+        "--episodes",
+    );
+    assert_one_line_error(&["episode", "pour", "--episodes", "-2"], "--episodes");
+}
+
+#[test]
+fn every_other_numeric_flag_is_checked() {
+    let cases: [&[&str]; 12] = [
+        &["simulate", "--seconds=-1"],
+        &["simulate", "--seconds", "inf"],
+        &["demo", "reach", "--side", "NaN"],
+        &["demo", "reach", "--side", "0"],
+        &["render", "--fy", "inf"],
+        &["render", "--fx=-600"],
+        &["train", "depth", "--lr", "NaN"],
+        &["train", "pose", "--batch", "0"],
+        &["train", "depth", "--checkpoint-every", "0"],
+        &["dataset", "--images", "0"],
+        &["dataset", "--jobs", "0"],
+        &["bench", "pour", "--jobs", "x"],
+    ];
+    for args in cases {
+        let flag = args
+            .iter()
+            .find(|a| a.starts_with("--"))
+            .map(|a| a.split('=').next().unwrap_or(a))
+            .unwrap_or_default();
+        assert_one_line_error(args, flag);
+    }
 }
