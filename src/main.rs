@@ -18,8 +18,8 @@ use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
-    BenchOptions, BenchTask, EpisodeResult, Masks, PoseSource, RenderOptions, SimulateOptions,
-    TaskError, Trial, ViewTarget, assets_dir, bench, calibrate_silhouette,
+    BenchOptions, BenchTask, CalibrationError, EpisodeResult, Masks, PoseSource, RenderOptions,
+    SimulateOptions, TaskError, Trial, ViewTarget, assets_dir, bench, calibrate_silhouette,
     default_baseline_weights, default_fetch_urdf, default_pose_weights,
     default_segmentation_weights, default_stage1_weights, demo_reach, eval_depth, eval_pose,
     eval_segmentation, evaluation_json, evaluation_table, export_meshes, merge_results,
@@ -135,6 +135,11 @@ struct ListArgs {
     /// segmentation) or gt (the renderer's).
     #[arg(long, default_value = "predicted")]
     masks: String,
+    /// The head camera's hand-eye calibration error, T_MM,R_DEG: every episode's believed
+    /// camera pose is off the true one by T_MM millimetres and R_DEG degrees, in a seeded
+    /// direction; 0,0 gives the exact pose.
+    #[arg(long, value_name = "T_MM,R_DEG", default_value = "3,0.3")]
+    calibration_error: String,
 }
 
 /// The arguments of a benchmark run.
@@ -1105,6 +1110,7 @@ fn bench_options(
         split,
         budget_secs,
         masks,
+        calibration_error,
     } = list;
     let pose_source = match pose_source {
         PoseSourceArg::Oracle => PoseSource::Oracle,
@@ -1138,6 +1144,7 @@ fn bench_options(
         pose_source,
         split: split.into(),
         budget_secs,
+        calibration_error: CalibrationError::parse(&calibration_error)?,
         ..BenchOptions::new(task)
     })
 }

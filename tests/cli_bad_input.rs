@@ -366,6 +366,15 @@ fn zero_episodes_is_refused_by_every_command_that_runs_episodes() {
 }
 
 #[test]
+fn a_bad_calibration_error_names_the_flag() {
+    for value in ["3", "x,0.3", "-1,0.3", "3,inf", "NaN,0", "3,-0.1"] {
+        let arg = format!("--calibration-error={value}");
+        assert_one_line_error(&["bench", "pick-place", &arg], "--calibration-error");
+        assert_one_line_error(&["episode", "pick-place", &arg], "--calibration-error");
+    }
+}
+
+#[test]
 fn every_other_numeric_flag_is_checked() {
     let cases: [&[&str]; 12] = [
         &["simulate", "--seconds=-1"],
