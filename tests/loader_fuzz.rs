@@ -192,9 +192,6 @@ fn damaged_weights_files_give_errors_naming_the_file() {
 }
 
 #[test]
-#[ignore = "a config whose base_channels GroupNorm's groups do not divide panics in burn-nn \
-            (group.rs: channels must be divisible by groups) instead of an error naming the \
-            file; perception must check it when it loads a config"]
 fn damaged_group_norm_network_configs_give_errors_naming_the_file() {
     let device = Device::default();
     let dir = weights_copy("groupnorm", "segmentation");

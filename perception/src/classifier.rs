@@ -44,6 +44,13 @@ pub struct CategoryNetConfig {
     pub base_channels: usize,
 }
 
+impl crate::stage1::NetworkConfig for CategoryNetConfig {
+    fn check(&self) -> Result<(), String> {
+        // Three levels down, each doubling the channels.
+        crate::nets::check_channels(&[("base_channels", self.base_channels)], 3)
+    }
+}
+
 /// A 3×3 convolution, group norm, ReLU and 2× max-pool.
 #[derive(Module, Debug)]
 pub struct DownBlock {

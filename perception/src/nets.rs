@@ -19,7 +19,7 @@ use burn::nn::{GroupNorm, GroupNormConfig, PaddingConfig2d, Relu};
 use burn::tensor::{Device, Tensor};
 
 /// Groups of the group normalisations (channel counts are multiples of it).
-const NORM_GROUPS: usize = 4;
+pub const NORM_GROUPS: usize = 4;
 
 /// A 3×3 (or 1×1) convolution, group norm and ReLU.
 #[derive(Module, Debug)]
@@ -355,4 +355,59 @@ impl SegNet {
 pub fn unit_vectors(x: Tensor<4>) -> Tensor<4> {
     let norm = x.clone().powi_scalar(2).sum_dim(1).add_scalar(1e-12).sqrt();
     x / norm
+}
+
+/// Largest channel count and depth a loaded config may ask for: far above the shipped
+/// networks, below what would exhaust memory.
+const MAX_CHANNELS: usize = 4096;
+const MAX_LEVELS: usize = 8;
+
+/// Fails unless `channels` (named) are positive multiples of [`NORM_GROUPS`] and at most
+/// [`MAX_CHANNELS`] at the deepest of `levels` (at most [`MAX_LEVELS`]); group norm and the
+/// level doublings need both.
+pub fn check_channels(named: &[(&str, usize)], levels: usize) -> Result<(), String> {
+    if levels > MAX_LEVELS {
+        return Err(format!("levels {levels}: at most {MAX_LEVELS}"));
+    }
+    for &(name, c) in named {
+        if c == 0 || c % NORM_GROUPS != 0 || c << levels > MAX_CHANNELS {
+            return Err(format!(
+                "{name} {c}: expected a positive multiple of {NORM_GROUPS} (the group norm's \
+                 groups), at most {} channels at the deepest level",
+                MAX_CHANNELS
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl crate::stage1::NetworkConfig for DepthNetConfig {
+    fn check(&self) -> Result<(), String> {
+        check_channels(
+            &[
+                ("base_channels", self.base_channels),
+                ("growth", self.growth),
+            ],
+            self.levels,
+        )?;
+        if self.dense_layers == 0 || self.dense_layers > 16 || self.channels_in == 0 {
+            return Err(format!(
+                "dense_layers {} or channels_in {}: out of range",
+                self.dense_layers, self.channels_in
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl crate::stage1::NetworkConfig for NormalNetConfig {
+    fn check(&self) -> Result<(), String> {
+        check_channels(&[("base_channels", self.base_channels)], self.levels)
+    }
+}
+
+impl crate::stage1::NetworkConfig for SegNetConfig {
+    fn check(&self) -> Result<(), String> {
+        check_channels(&[("base_channels", self.base_channels)], self.levels)
+    }
 }

@@ -387,7 +387,7 @@ impl WeightsPath {
     /// Reads the config, builds the network with `init` and loads the weights into it. A
     /// missing file, a config that does not parse and weights that do not fit the config are
     /// errors naming the file.
-    pub fn load<C: Config, M: Module>(
+    pub fn load<C: NetworkConfig, M: Module>(
         &self,
         init: impl FnOnce(&C) -> M,
     ) -> Result<(C, M), PerceptionError> {
@@ -399,8 +399,32 @@ impl WeightsPath {
             path: cfg.clone(),
             reason: format!("not a config of this network: {e}"),
         })?;
+        config.check().map_err(|reason| PerceptionError::Format {
+            path: cfg.clone(),
+            reason: format!("a network that cannot be built: {reason}"),
+        })?;
         let model = load_module(&self.weights(), init(&config))?;
         Ok((config, model))
+    }
+}
+
+/// A network's config as loaded from a weights folder: checked before the network is built,
+/// so that a damaged file is an error naming it rather than a panic inside Burn.
+pub trait NetworkConfig: Config {
+    /// Why no network can be built from this config, if none can.
+    fn check(&self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+impl NetworkConfig for Stage1Config {
+    fn check(&self) -> Result<(), String> {
+        self.depth.check()?;
+        self.normals.check()?;
+        if self.patch_size == 0 || self.patch_size > 1024 {
+            return Err(format!("patch_size {}: out of range", self.patch_size));
+        }
+        Ok(())
     }
 }
 

@@ -244,6 +244,39 @@ pub struct PoseOutput {
     pub scale: Tensor<2>,
 }
 
+impl crate::stage1::NetworkConfig for PoseNetConfig {
+    fn check(&self) -> Result<(), String> {
+        let sizes = [
+            ("points", self.points, 1 << 16),
+            ("width", self.width, 4096),
+            ("heads", self.heads, 64),
+            ("stages", self.stages, 16),
+            ("global", self.global, 4096),
+            ("hidden", self.hidden, 4096),
+            ("neighbours", self.neighbours, 64),
+            ("supports", self.supports, 64),
+        ];
+        for (name, v, max) in sizes {
+            if v == 0 || v > max {
+                return Err(format!("{name} {v}: expected 1 to {max}"));
+            }
+        }
+        if self.width % self.heads != 0 {
+            return Err(format!(
+                "width {} is not a multiple of heads {}",
+                self.width, self.heads
+            ));
+        }
+        if self.neighbours >= self.points {
+            return Err(format!(
+                "neighbours {} of {} points",
+                self.neighbours, self.points
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl PoseNetConfig {
     /// Width of `P_concat`.
     fn concat_width(&self) -> usize {
