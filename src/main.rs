@@ -1152,22 +1152,22 @@ fn bench_options(
 /// One episode's outcome, one line.
 fn print_episode(result: &EpisodeResult) {
     let stage = |s: Option<bool>| s.map(|ok| if ok { "yes" } else { "no" });
+    let o = &result.outcome;
     println!(
         "episode {} seed {} {}: pick {}, {} {}, {:.1} s simulated in {:.1} s{}",
         result.index,
         result.seed,
         result.instance,
-        if result.pick_success { "yes" } else { "no" },
-        if result.pour_success.is_some() {
+        if o.pick_success { "yes" } else { "no" },
+        if o.pour_success.is_some() {
             "pour"
         } else {
             "place"
         },
-        stage(result.place_success.or(result.pour_success)).unwrap_or("-"),
-        result.sim_secs,
+        stage(o.place_success.or(o.pour_success)).unwrap_or("-"),
+        o.sim_secs,
         result.wall_secs,
-        result
-            .failure
+        o.failure
             .as_ref()
             .map(|f| format!(" ({f})"))
             .unwrap_or_default()

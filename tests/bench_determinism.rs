@@ -1,7 +1,11 @@
-//! The same seed gives the same `results.json` (apart from wall times) with any `--jobs`.
+//! The same seed gives the same `results.json` (apart from wall times) with any `--jobs` and
+//! when sharded and merged, with the oracle and with TransNet (predicted masks, the default
+//! calibration error).
 
 use clearbench_sim::objects::{Category, Split};
-use clearbench_tasks::{BenchOptions, BenchTask, PoseSource, bench, default_fetch_urdf};
+use clearbench_tasks::{
+    BenchOptions, BenchTask, Masks, PoseSource, bench, default_fetch_urdf, merge_results,
+};
 
 fn without_wall_times(mut document: serde_json::Value) -> serde_json::Value {
     if let Some(episodes) = document["episodes"].as_array_mut() {
@@ -34,10 +38,7 @@ fn results_do_not_depend_on_the_number_of_jobs() -> Result<(), Box<dyn std::erro
                 "clearbench-bench-det-{}-{jobs}",
                 std::process::id()
             )),
-            budget_secs: 60.0,
-            shard: None,
-            mcap_dir: None,
-            rrd_dir: None,
+            ..BenchOptions::new(BenchTask::PickPlace)
         })
     };
     let (one, two) = (without_wall_times(run(1)?), without_wall_times(run(2)?));
@@ -48,7 +49,6 @@ fn results_do_not_depend_on_the_number_of_jobs() -> Result<(), Box<dyn std::erro
 
 #[test]
 fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::Error>> {
-    use clearbench_tasks::merge_results;
     let base = std::env::temp_dir().join(format!("clearbench-shards-{}", std::process::id()));
     let options = |shard: Option<(usize, usize)>, out: std::path::PathBuf| BenchOptions {
         task: BenchTask::PickPlace,
@@ -60,10 +60,8 @@ fn shards_merge_into_the_unsharded_results() -> Result<(), Box<dyn std::error::E
         jobs: 2,
         split: Split::Test,
         out,
-        budget_secs: 60.0,
         shard,
-        mcap_dir: None,
-        rrd_dir: None,
+        ..BenchOptions::new(BenchTask::PickPlace)
     };
     let whole = without_wall_times(bench(&options(None, base.join("whole")))?);
     let mut dirs = Vec::new();
@@ -91,10 +89,7 @@ fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn st
         jobs: 2,
         split: Split::Test,
         out: out.clone(),
-        budget_secs: 60.0,
-        shard: None,
-        mcap_dir: None,
-        rrd_dir: None,
+        ..BenchOptions::new(BenchTask::PickPlace)
     };
     let first = bench(&options)?;
     // Mark episode 0 as if an earlier, interrupted run had finished it, and drop the table.
@@ -110,5 +105,42 @@ fn a_rerun_in_the_same_folder_skips_finished_episodes() -> Result<(), Box<dyn st
     );
     assert_eq!(second["episodes"][1], first["episodes"][1]);
     std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+#[test]
+fn transnet_results_do_not_depend_on_jobs_or_shards() -> Result<(), Box<dyn std::error::Error>> {
+    let base = std::env::temp_dir().join(format!("clearbench-det-tn-{}", std::process::id()));
+    let options =
+        |jobs: usize, shard: Option<(usize, usize)>, out: std::path::PathBuf| BenchOptions {
+            episodes: 2,
+            seed: 23,
+            pose_source: PoseSource::Transnet {
+                masks: Masks::Predicted,
+            },
+            jobs,
+            shard,
+            out,
+            ..BenchOptions::new(BenchTask::PickPlace)
+        };
+    let one = without_wall_times(bench(&options(1, None, base.join("one")))?);
+    let two = without_wall_times(bench(&options(2, None, base.join("two")))?);
+    assert_eq!(one, two);
+    let mut dirs = Vec::new();
+    for k in 1..=2 {
+        let dir = base.join(format!("shard{k}"));
+        bench(&options(1, Some((k, 2)), dir.clone()))?;
+        dirs.push(dir);
+    }
+    let merged = without_wall_times(merge_results(&dirs, &base.join("merged"))?);
+    assert_eq!(one, merged);
+    // Four episodes (two per cup category), each with an estimate of its target.
+    let episodes = one["episodes"].as_array().ok_or("no episodes")?;
+    assert_eq!(episodes.len(), 4);
+    assert!(
+        episodes.iter().all(|e| e["pose_error"].is_object()),
+        "{one}"
+    );
+    std::fs::remove_dir_all(&base).ok();
     Ok(())
 }

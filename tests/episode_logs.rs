@@ -122,7 +122,7 @@ fn a_logged_pick_and_place_reads_back_from_mcap_and_rrd() -> Result<()> {
         viewer: false,
     };
     let result = run_one(&options(BenchTask::PickPlace), 0, &log)?;
-    assert!(result.pick_success, "{result:?}");
+    assert!(result.outcome.pick_success, "{result:?}");
 
     // Channels and schemas are exactly the documented ones.
     let channels = mcap_channels(&dir.join("episode.mcap"))?;
@@ -145,16 +145,16 @@ fn a_logged_pick_and_place_reads_back_from_mcap_and_rrd() -> Result<()> {
     // A state sample every 1/30 s of simulated time, and one more at the end; the camera's
     // transforms come on top.
     let samples = count("/joint_states") as f64;
-    let expected = result.sim_secs * LOG_RATE_HZ;
+    let expected = result.outcome.sim_secs * LOG_RATE_HZ;
     assert!(
         (samples - expected).abs() <= 4.0,
         "{samples} samples for {} s",
-        result.sim_secs
+        result.outcome.sim_secs
     );
     assert_eq!(count("/tf"), count("/joint_states") + 1);
-    // Boxes before the grasp and again with the object in the hand.
-    assert_eq!(count("/objects/truth"), 2);
-    assert_eq!(count("/objects/estimate"), 2);
+    // Boxes at the one look, with the frame that perception saw.
+    assert_eq!(count("/objects/truth"), 1);
+    assert_eq!(count("/objects/estimate"), 1);
 
     // The events tell the story, in order, and end with the outcome.
     let events: Vec<String> =
@@ -182,17 +182,17 @@ fn a_logged_pick_and_place_reads_back_from_mcap_and_rrd() -> Result<()> {
     let last = events.last().ok_or("no events")?;
     assert_eq!(
         Some(last == "outcome: success"),
-        result.place_success,
+        result.outcome.place_success,
         "{last} vs {result:?}"
     );
 
-    // Images: the logged camera at half resolution, with raw depth in metres.
+    // Images: the frame perception saw, at the sensor's 640×480, with raw depth in metres.
     let images =
         messages::<foxglove::messages::RawImage>(&dir.join("episode.mcap"), "/camera/depth")?;
     let (_, depth) = &images[0];
     assert_eq!(
         (depth.width, depth.height, depth.encoding.as_str()),
-        (320, 240, "32FC1")
+        (640, 480, "32FC1")
     );
     let metres: Vec<f32> = depth
         .data
@@ -212,7 +212,7 @@ fn a_logged_pick_and_place_reads_back_from_mcap_and_rrd() -> Result<()> {
             .map(|(t, _)| t)
             .collect();
     assert!(stamps.windows(2).all(|w| w[0] <= w[1]));
-    assert!((*stamps.last().ok_or("no tf")? as f64 * 1e-9 - result.sim_secs).abs() < 0.05);
+    assert!((*stamps.last().ok_or("no tf")? as f64 * 1e-9 - result.outcome.sim_secs).abs() < 0.05);
 
     // Stage 1's completed depth of the target lies on it: the points' centroid is within the
     // cup's radius of its true centre (they sample the side facing the camera).
@@ -308,7 +308,7 @@ fn view_replays_a_pour_mcap_into_a_recording() -> Result<()> {
     let total: u64 = channels.values().map(|(_, n)| n).sum();
     assert_eq!(summary.messages as u64, total);
     assert_eq!(summary.camera_frames, 1);
-    assert!((summary.end_secs - result.sim_secs).abs() < 0.05);
+    assert!((summary.end_secs - result.outcome.sim_secs).abs() < 0.05);
     let entities = rrd_entities(&out)?;
     for entity in [
         "world/water",

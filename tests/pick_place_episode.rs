@@ -3,7 +3,6 @@
 //! 3 cm of the target; with a wrong size the object is still set down on the table.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{EpisodeRun, PoseSource, default_fetch_urdf, pick_and_place};
 
 #[test]
@@ -21,18 +20,14 @@ fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
             others,
             seed,
             [0.75, -0.15],
-            &EpisodeRun {
-                pose_source: &PoseSource::Oracle,
-                budget_secs: 60.0,
-                log: &EpisodeLog::none(),
-            },
+            &EpisodeRun::new(&PoseSource::Oracle),
         )?;
         println!("{instance} seed {seed}: {outcome:?}");
         assert!(
-            outcome.pick_success && outcome.place_success,
+            outcome.pick_success && outcome.place_success == Some(true),
             "{instance}: {outcome:?}"
         );
-        assert!(outcome.place_error_m < 0.03 && outcome.tilt_deg < 10.0);
+        assert!(outcome.place_error_m < Some(0.03) && outcome.tilt_deg < Some(10.0));
     }
     Ok(())
 }
@@ -47,9 +42,8 @@ fn an_episode_past_its_budget_times_out() -> Result<(), Box<dyn std::error::Erro
         1,
         [0.75, -0.15],
         &EpisodeRun {
-            pose_source: &PoseSource::Oracle,
             budget_secs: 2.0,
-            log: &EpisodeLog::none(),
+            ..EpisodeRun::new(&PoseSource::Oracle)
         },
     );
     assert!(
@@ -77,16 +71,13 @@ fn a_wrong_height_is_set_down_where_the_arm_feels_the_table()
             &[],
             seed,
             [0.75, -0.15],
-            &EpisodeRun {
-                pose_source: &source,
-                budget_secs: 60.0,
-                log: &EpisodeLog::none(),
-            },
+            &EpisodeRun::new(&source),
         )?;
         println!("seed {seed}: {outcome:?}");
-        assert!(outcome.pose_error.scale_rel > 0.02, "{outcome:?}");
+        let scale_rel = outcome.pose_error.map_or(0.0, |e| e.scale_rel);
+        assert!(scale_rel > 0.02, "{outcome:?}");
         assert!(
-            outcome.pick_success && outcome.place_success,
+            outcome.pick_success && outcome.place_success == Some(true),
             "seed {seed}: {outcome:?}"
         );
     }

@@ -3,7 +3,6 @@
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::objects::Category;
-use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{
     BenchOptions, BenchTask, EpisodeRun, POUR_SUCCESS_FRACTION, PoseSource, bench,
     default_fetch_urdf, pour,
@@ -17,15 +16,14 @@ fn oracle_pour_from_a_wine_glass() -> Result<(), Box<dyn std::error::Error>> {
         "wine_cup_11",
         "bowl_11",
         3,
-        &EpisodeRun {
-            pose_source: &PoseSource::Oracle,
-            budget_secs: 60.0,
-            log: &EpisodeLog::none(),
-        },
+        &EpisodeRun::new(&PoseSource::Oracle),
     )?;
     println!("{outcome:?}");
-    assert!(outcome.pick_success && outcome.pour_success, "{outcome:?}");
-    assert!(outcome.pour_fraction >= POUR_SUCCESS_FRACTION);
+    assert!(
+        outcome.pick_success && outcome.pour_success == Some(true),
+        "{outcome:?}"
+    );
+    assert!(outcome.pour_fraction >= Some(POUR_SUCCESS_FRACTION));
     Ok(())
 }
 

@@ -4,7 +4,6 @@
 //! byte-identical outcomes when repeated.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_tasks::record::EpisodeLog;
 use clearbench_tasks::{EpisodeRun, Masks, PoseSource, default_fetch_urdf, pick_and_place};
 
 #[test]
@@ -18,19 +17,16 @@ fn transnet_perceives_and_picks_a_cup() -> Result<(), Box<dyn std::error::Error>
             &distractors,
             6038094601263162090,
             [0.75, -0.15],
-            &EpisodeRun {
-                pose_source: &PoseSource::Transnet {
-                    masks: Masks::Predicted,
-                },
-                budget_secs: 60.0,
-                log: &EpisodeLog::none(),
-            },
+            &EpisodeRun::new(&PoseSource::Transnet {
+                masks: Masks::Predicted,
+            }),
         )
     };
     let outcome = run()?;
     println!("{outcome:?}");
-    assert!(outcome.pose_error.translation_m < 0.02, "{outcome:?}");
-    assert!(outcome.pose_error.rotation_deg < 5.0, "{outcome:?}");
+    let error = outcome.pose_error.ok_or("no estimate of the cup")?;
+    assert!(error.translation_m < 0.02, "{outcome:?}");
+    assert!(error.rotation_deg < 5.0, "{outcome:?}");
     assert!(outcome.pick_success, "{outcome:?}");
     let again = run()?;
     assert_eq!(

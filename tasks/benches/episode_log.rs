@@ -49,7 +49,7 @@ fn episode_log(c: &mut Criterion) {
     for (name, log) in &logs {
         group.bench_function(*name, |b| {
             b.iter(|| match run_one(&options, 0, log) {
-                Ok(r) if r.failure.is_none() => r,
+                Ok(r) if r.outcome.failure.is_none() => r,
                 Ok(r) => panic!("the episode failed: {r:?}"),
                 Err(e) => panic!("{e}"),
             })

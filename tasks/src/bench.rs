@@ -11,7 +11,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::record::EpisodeLog;
-use crate::{EpisodeRun, PoseError, PoseSource, TaskError, pick_and_place, pour};
+pub use crate::stats::Rate;
+use crate::{EpisodeOutcome, EpisodeRun, PoseSource, TaskError, pick_and_place, pour};
 
 /// The benchmark's two tasks, as in the paper's robot table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -56,6 +57,8 @@ pub struct BenchOptions {
     pub categories: Vec<Category>,
     /// Where the robot's pose estimates come from.
     pub pose_source: PoseSource,
+    /// The head camera's calibration error, drawn per episode (default 3 mm, 0.3°).
+    pub calibration_error: crate::CalibrationError,
     /// Parallel episodes.
     pub jobs: usize,
     /// Split the instances come from (default test: novel to the perception models).
@@ -85,6 +88,7 @@ impl BenchOptions {
             seed: 0,
             categories: vec![Category::WaterCup, Category::WineCup],
             pose_source: PoseSource::Oracle,
+            calibration_error: crate::CalibrationError::default(),
             jobs: 1,
             split: Split::Test,
             out: PathBuf::from("out/bench"),
@@ -118,7 +122,7 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), TaskError> {
 pub const PLACE_TARGET_XY: [f64; 2] = [0.75, -0.15];
 
 /// One episode of the list.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeResult {
     /// Position in the list.
     pub index: usize,
@@ -134,54 +138,11 @@ pub struct EpisodeResult {
     /// Pick-and-place: the other objects on the table.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub distractors: Vec<String>,
-    /// Pick succeeded.
-    pub pick_success: bool,
-    /// Pick-and-place: the place succeeded.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub place_success: Option<bool>,
-    /// Pouring: the pour succeeded.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pour_success: Option<bool>,
-    /// Pouring: share of the water that ended in the bowl.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pour_fraction: Option<f64>,
-    /// Pose estimate error.
-    pub pose_error: PoseError,
-    /// Failure reason, if any.
-    pub failure: Option<String>,
+    /// What happened.
+    #[serde(flatten)]
+    pub outcome: EpisodeOutcome,
     /// Wall time, s.
     pub wall_secs: f64,
-    /// Simulated time, s.
-    pub sim_secs: f64,
-}
-
-/// Successes out of attempts with a 95 % Wilson interval.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-pub struct Rate {
-    /// Successes.
-    pub successes: usize,
-    /// Attempts.
-    pub attempts: usize,
-    /// `successes / attempts`.
-    pub rate: f64,
-    /// 95 % Wilson score interval `[low, high]`.
-    pub ci95: [f64; 2],
-}
-
-impl Rate {
-    pub(crate) fn new(successes: usize, attempts: usize) -> Self {
-        let n = attempts.max(1) as f64;
-        let p = successes as f64 / n;
-        let z = 1.96f64;
-        let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
-        let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / (1.0 + z * z / n);
-        Self {
-            successes,
-            attempts,
-            rate: p,
-            ci95: [(centre - half).max(0.0), (centre + half).min(1.0)],
-        }
-    }
 }
 
 /// splitmix64 of a seed and an index: independent, reproducible seeds of episodes and
@@ -193,40 +154,10 @@ pub(crate) fn episode_seed(seed: u64, index: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-impl EpisodeResult {
-    /// Whether the second stage (place or pour) succeeded.
-    pub(crate) fn stage_success(&self) -> bool {
-        self.place_success.or(self.pour_success).unwrap_or(false)
-    }
-}
-
-/// What one episode gives, whichever the task.
-struct Outcome {
-    pick_success: bool,
-    stage_success: bool,
-    pour_fraction: Option<f64>,
-    pose_error: PoseError,
-    failure: Option<String>,
-    sim_secs: f64,
-}
-
 /// Runs the benchmark and writes `results.json` into `options.out`; returns the results
 /// document.
 pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
-    if options.episodes == 0 {
-        return Err(TaskError::Usage(
-            "--episodes 0: run at least one episode".into(),
-        ));
-    }
-    if options.jobs == 0 {
-        return Err(TaskError::Usage("--jobs 0: use at least one job".into()));
-    }
-    if options.categories.is_empty() {
-        return Err(TaskError::Usage(
-            "--objects: name at least one category".into(),
-        ));
-    }
-    crate::transnet_source::check_weights(options.pose_source)?;
+    check_options(options)?;
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
     let mut list = plan_episodes(options)?;
     if let Some((k, n)) = options.shard {
@@ -252,6 +183,8 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
     let run = serde_json::json!({
         "task": options.task,
         "pose_source": options.pose_source,
+        "calibration_error": options.calibration_error,
+        "budget_secs": options.budget_secs,
         "split": options.split,
     });
     let run_path = options.out.join("run.json");
@@ -317,18 +250,46 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
         })?;
     bar.finish_and_clear();
 
-    let mut document = results_document(
+    let mut document = ResultsDocument::new(
         options.task,
-        &options.pose_source,
+        options.pose_source,
+        options.calibration_error,
         options.seed,
         results,
         &options.categories,
     );
-    if let Some((k, n)) = options.shard {
-        document["shard"] = serde_json::json!(format!("{k}/{n}"));
-    }
+    document.shard = options.shard.map(|(k, n)| format!("{k}/{n}"));
+    let document = document.to_json();
     write_atomically(&options.out.join("results.json"), &document)?;
     Ok(document)
+}
+
+/// Fails on options that cannot run: no episodes, jobs or categories, a bad budget, noise or
+/// calibration error, or weights that do not load.
+fn check_options(options: &BenchOptions) -> Result<(), TaskError> {
+    if options.episodes == 0 {
+        return Err(TaskError::Usage(
+            "--episodes 0: run at least one episode".into(),
+        ));
+    }
+    if options.jobs == 0 {
+        return Err(TaskError::Usage("--jobs 0: use at least one job".into()));
+    }
+    if options.categories.is_empty() {
+        return Err(TaskError::Usage(
+            "--objects: name at least one category".into(),
+        ));
+    }
+    let c = options.calibration_error;
+    crate::CalibrationError::new(c.translation_m, c.rotation_deg)?;
+    EpisodeRun {
+        pose_source: &options.pose_source,
+        calibration_error: c,
+        budget_secs: options.budget_secs,
+        log: &EpisodeLog::none(),
+    }
+    .check()?;
+    crate::episode::perceive::check_source(&options.pose_source)
 }
 
 /// The episode list of `options` (every shard): per category, instances of the split in turn;
@@ -387,11 +348,12 @@ pub fn run_one(
     index: usize,
     log: &EpisodeLog,
 ) -> Result<EpisodeResult, TaskError> {
+    check_options(options)?;
     let list = plan_episodes(options)?;
     let planned = list.get(index).ok_or_else(|| {
         TaskError::Usage(format!(
             "--episode {index}: the list holds episodes 0 to {}",
-            list.len() - 1
+            list.len().saturating_sub(1)
         ))
     })?;
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
@@ -405,36 +367,120 @@ pub fn run_one(
     ))
 }
 
-/// The results document of a set of episodes: the episodes sorted by index and the
-/// per-category summary.
-fn results_document(
-    task: BenchTask,
-    pose_source: &PoseSource,
-    seed: u64,
-    mut results: Vec<EpisodeResult>,
-    categories: &[Category],
-) -> serde_json::Value {
-    results.sort_by_key(|r| r.index);
-    let mut summary = serde_json::Map::new();
-    for &category in categories {
-        let of: Vec<&EpisodeResult> = results.iter().filter(|r| r.category == category).collect();
-        let picks = of.iter().filter(|r| r.pick_success).count();
-        let stage = of.iter().filter(|r| r.stage_success()).count();
-        let mut rates = serde_json::Map::new();
-        rates.insert("pick".into(), serde_json::json!(Rate::new(picks, of.len())));
-        rates.insert(
-            task.stage().into(),
-            serde_json::json!(Rate::new(stage, picks)),
-        );
-        summary.insert(category.name().to_owned(), rates.into());
+/// An instance's name, its (picks, attempts) and its (stage successes, picks).
+type InstanceCounts<'a> = (&'a str, (usize, usize), (usize, usize));
+
+/// A benchmark run's `results.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ResultsDocument {
+    /// Pick-and-place or pouring.
+    pub task: BenchTask,
+    /// Where the detections came from.
+    pub pose_source: PoseSource,
+    /// The head camera's calibration error.
+    pub calibration_error: crate::CalibrationError,
+    /// Seed of the episode list.
+    pub seed: u64,
+    /// `K/N` for one shard of the list.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
+    /// The episodes, by index.
+    pub episodes: Vec<EpisodeResult>,
+    /// Per category name: its rates.
+    pub summary: std::collections::BTreeMap<String, CategorySummary>,
+}
+
+/// The rates of one category (or of one instance).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CategorySummary {
+    /// Picks out of episodes.
+    pub pick: Rate,
+    /// Pick-and-place: places out of picks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place: Option<Rate>,
+    /// Pouring: pours out of picks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pour: Option<Rate>,
+    /// Per instance name: its rates (empty in an instance's own row).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub instances: std::collections::BTreeMap<String, CategorySummary>,
+}
+
+impl CategorySummary {
+    /// Rates of `task` from `(picks, attempts)` and `(stage successes, picks)` per instance.
+    fn new(task: BenchTask, pick: &[(usize, usize)], stage: &[(usize, usize)]) -> Self {
+        let stage = Some(Rate::over_instances(stage));
+        Self {
+            pick: Rate::over_instances(pick),
+            place: stage.filter(|_| task == BenchTask::PickPlace),
+            pour: stage.filter(|_| task == BenchTask::Pour),
+            instances: Default::default(),
+        }
     }
-    serde_json::json!({
-        "task": task,
-        "pose_source": pose_source,
-        "seed": seed,
-        "episodes": results,
-        "summary": summary,
-    })
+
+    /// The second stage's rate: place or pour.
+    pub fn stage(&self) -> Option<&Rate> {
+        self.place.as_ref().or(self.pour.as_ref())
+    }
+}
+
+impl ResultsDocument {
+    /// The document of `episodes` of a run: sorted by index, with per category the rates over
+    /// its episodes (intervals over instances) and per instance.
+    fn new(
+        task: BenchTask,
+        pose_source: PoseSource,
+        calibration_error: crate::CalibrationError,
+        seed: u64,
+        mut episodes: Vec<EpisodeResult>,
+        categories: &[Category],
+    ) -> Self {
+        episodes.sort_by_key(|r| r.index);
+        let mut summary = std::collections::BTreeMap::new();
+        for &category in categories {
+            let of: Vec<&EpisodeResult> =
+                episodes.iter().filter(|r| r.category == category).collect();
+            let mut names: Vec<&str> = of.iter().map(|r| r.instance.as_str()).collect();
+            names.sort();
+            names.dedup();
+            // Per instance: (picks, attempts) and (stage successes, picks).
+            let counts: Vec<InstanceCounts> = names
+                .iter()
+                .map(|name| {
+                    let mine: Vec<&&EpisodeResult> =
+                        of.iter().filter(|r| r.instance == *name).collect();
+                    let picks = mine.iter().filter(|r| r.outcome.pick_success).count();
+                    let stage = mine.iter().filter(|r| r.outcome.stage_success()).count();
+                    (*name, (picks, mine.len()), (stage, picks))
+                })
+                .collect();
+            let pick: Vec<(usize, usize)> = counts.iter().map(|c| c.1).collect();
+            let stage: Vec<(usize, usize)> = counts.iter().map(|c| c.2).collect();
+            let mut rates = CategorySummary::new(task, &pick, &stage);
+            rates.instances = counts
+                .iter()
+                .map(|(name, pick, stage)| {
+                    let row = CategorySummary::new(task, &[*pick], &[*stage]);
+                    ((*name).to_owned(), row)
+                })
+                .collect();
+            summary.insert(category.name().to_owned(), rates);
+        }
+        Self {
+            task,
+            pose_source,
+            calibration_error,
+            seed,
+            shard: None,
+            episodes,
+            summary,
+        }
+    }
+
+    /// The document as JSON.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or_else(|e| serde_json::json!({ "error": e.to_string() }))
+    }
 }
 
 /// Merges the `results.json` of shard runs (folders) into one document, written into `out`:
@@ -446,52 +492,44 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
         ));
     }
     let mut episodes: Vec<EpisodeResult> = Vec::new();
-    let mut header: Option<(serde_json::Value, serde_json::Value, serde_json::Value)> = None;
+    let mut header: Option<(BenchTask, PoseSource, crate::CalibrationError, u64)> = None;
     for dir in dirs {
         let path = dir.join("results.json");
         let text = fs::read_to_string(&path)
             .map_err(|e| TaskError::Usage(format!("cannot read {}: {e}", path.display())))?;
-        let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        let doc: ResultsDocument = serde_json::from_str(&text).map_err(|e| {
             TaskError::Usage(format!("{}: not a results file: {e}", path.display()))
         })?;
-        let this = (
-            doc["task"].clone(),
-            doc["pose_source"].clone(),
-            doc["seed"].clone(),
-        );
+        let this = (doc.task, doc.pose_source, doc.calibration_error, doc.seed);
         match &header {
             None => header = Some(this),
             Some(h) if *h != this => {
                 return Err(TaskError::Usage(format!(
-                    "{}: another run (task, pose source or seed differ)",
+                    "{}: another run (task, pose source, calibration error or seed differ)",
                     path.display()
                 )));
             }
             Some(_) => {}
         }
-        let shard: Vec<EpisodeResult> =
-            serde_json::from_value(doc["episodes"].clone()).map_err(|e| {
-                TaskError::Usage(format!("{}: episodes unreadable: {e}", path.display()))
-            })?;
-        episodes.extend(shard);
+        episodes.extend(doc.episodes);
     }
     episodes.sort_by_key(|e| e.index);
     episodes.dedup_by_key(|e| e.index);
-    let (task, pose_source, seed) = header.unwrap_or_default();
-    let task: BenchTask = serde_json::from_value(task)
-        .map_err(|e| TaskError::Usage(format!("task unreadable: {e}")))?;
-    let pose_source: PoseSource = serde_json::from_value(pose_source)
-        .map_err(|e| TaskError::Usage(format!("pose source unreadable: {e}")))?;
+    let Some((task, pose_source, calibration_error, seed)) = header else {
+        unreachable!("dirs is not empty")
+    };
     let mut categories: Vec<Category> = episodes.iter().map(|e| e.category).collect();
     categories.sort();
     categories.dedup();
-    let document = results_document(
+    let document = ResultsDocument::new(
         task,
-        &pose_source,
-        seed.as_u64().unwrap_or(0),
+        pose_source,
+        calibration_error,
+        seed,
         episodes,
         &categories,
-    );
+    )
+    .to_json();
     fs::create_dir_all(out)
         .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", out.display())))?;
     write_atomically(&out.join("results.json"), &document)?;
@@ -507,35 +545,62 @@ fn write_atomically(path: &Path, document: &serde_json::Value) -> Result<(), Tas
     fs::rename(&tmp, path).map_err(io)
 }
 
-/// The paper's robot table for a results document.
+/// The paper's robot table for a results document: per category the pooled rates with their
+/// 95 % intervals over instances (Wilson where there is one instance), then a row per
+/// instance.
 pub fn results_table(document: &serde_json::Value) -> String {
-    let task: BenchTask =
-        serde_json::from_value(document["task"].clone()).unwrap_or(BenchTask::PickPlace);
+    let document: ResultsDocument = match serde_json::from_value(document.clone()) {
+        Ok(d) => d,
+        Err(e) => return format!("not a results document: {e}\n"),
+    };
+    let task = document.task;
     let stage = task.stage();
+    let stage_title = format!("{}{}", stage[..1].to_uppercase(), &stage[1..]);
     let mut out = format!(
-        "{:<12} {:<10} {:>6} {:>13} {:>7} {:>13}\n",
+        "{:<12} {:<18} {:>6} {:>22} {:>7} {:>22}\n",
         "Task",
         "Objects",
         "#Pick",
-        "Success Rate",
-        format!("#{}{}", stage[..1].to_uppercase(), &stage[1..]),
-        "Success Rate"
+        "Success Rate (95 % CI)",
+        format!("#{stage_title}"),
+        "Success Rate (95 % CI)"
     );
-    if let Some(summary) = document["summary"].as_object() {
-        for (category, s) in summary {
-            let pick = &s["pick"];
-            let place = &s[stage];
-            out.push_str(&format!(
-                "{:<12} {:<10} {:>6} {:>12.1}% {:>7} {:>12.1}%\n",
-                task.name(),
-                category,
-                pick["attempts"].as_u64().unwrap_or(0),
-                pick["rate"].as_f64().unwrap_or(0.0) * 100.0,
-                place["attempts"].as_u64().unwrap_or(0),
-                place["rate"].as_f64().unwrap_or(0.0) * 100.0,
-            ));
+    let cell = |r: Option<&Rate>| -> (usize, String) {
+        let Some(r) = r else {
+            return (0, "-".into());
+        };
+        let [low, high] = r.ci95_instances.unwrap_or(r.ci95);
+        let text = format!(
+            "{:.1}% ({:.0}–{:.0})",
+            r.rate * 100.0,
+            low * 100.0,
+            high * 100.0
+        );
+        (r.attempts, text)
+    };
+    let mut row = |name: &str, s: &CategorySummary| {
+        let (picks, pick) = cell(Some(&s.pick));
+        let (stages, second) = cell(s.stage());
+        out.push_str(&format!(
+            "{:<12} {:<18} {:>6} {:>22} {:>7} {:>22}\n",
+            task.name(),
+            name,
+            picks,
+            pick,
+            stages,
+            second
+        ));
+    };
+    for (category, s) in &document.summary {
+        row(category, s);
+        for (name, i) in &s.instances {
+            row(&format!("  {name}"), i);
         }
     }
+    out.push_str(
+        "Intervals: Wilson over the episodes' effective number (count / design effect of \
+         sharing instances); plain Wilson for a single instance.\n",
+    );
     out
 }
 
@@ -561,35 +626,27 @@ fn caught<T>(episode: impl FnOnce() -> Result<T, TaskError>) -> Result<T, String
 /// The result of `planned`, from its outcome or the failure that stopped it.
 fn episode_result(
     planned: &Planned,
-    outcome: Result<Outcome, String>,
+    outcome: Result<EpisodeOutcome, String>,
     wall_secs: f64,
 ) -> EpisodeResult {
-    let bowl = &planned.bowl;
-    // A failed run counts as an episode that neither picked nor placed.
-    let o = outcome.unwrap_or_else(|failure| Outcome {
-        pick_success: false,
-        stage_success: false,
-        pour_fraction: bowl.as_ref().map(|_| 0.0),
-        pose_error: PoseError::default(),
+    let pour = planned.bowl.is_some();
+    // A run stopped by an error counts as an episode that neither picked nor placed; its
+    // pose error is unknown.
+    let outcome = outcome.unwrap_or_else(|failure| EpisodeOutcome {
+        place_success: (!pour).then_some(false),
+        pour_success: pour.then_some(false),
         failure: Some(failure),
-        sim_secs: 0.0,
+        ..EpisodeOutcome::default()
     });
-    let (stage, pour) = (Some(o.stage_success), bowl.is_some());
     EpisodeResult {
         index: planned.index,
         seed: planned.seed,
         category: planned.category,
         instance: planned.instance.clone(),
-        bowl: bowl.clone(),
+        bowl: planned.bowl.clone(),
         distractors: planned.distractors.clone(),
-        pick_success: o.pick_success,
-        place_success: stage.filter(|_| !pour),
-        pour_success: stage.filter(|_| pour),
-        pour_fraction: o.pour_fraction,
-        pose_error: o.pose_error,
-        failure: o.failure,
+        outcome,
         wall_secs,
-        sim_secs: o.sim_secs,
     }
 }
 
@@ -620,38 +677,25 @@ fn run_episode(
     doc: &UrdfDocument,
     planned: &Planned,
     log: &EpisodeLog,
-) -> Result<Outcome, TaskError> {
+) -> Result<EpisodeOutcome, TaskError> {
     let run = EpisodeRun {
         pose_source: &options.pose_source,
+        calibration_error: options.calibration_error,
         budget_secs: options.budget_secs,
         log,
     };
     let (instance, seed) = (planned.instance.as_str(), planned.seed);
-    Ok(match planned.bowl.as_deref() {
-        None => {
-            let distractors = &planned.distractors;
-            let o = pick_and_place(doc, instance, distractors, seed, PLACE_TARGET_XY, &run)?;
-            Outcome {
-                pick_success: o.pick_success,
-                stage_success: o.place_success,
-                pour_fraction: None,
-                pose_error: o.pose_error,
-                failure: o.failure,
-                sim_secs: o.sim_secs,
-            }
-        }
-        Some(bowl) => {
-            let o = pour(doc, instance, bowl, seed, &run)?;
-            Outcome {
-                pick_success: o.pick_success,
-                stage_success: o.pour_success,
-                pour_fraction: Some(o.pour_fraction),
-                pose_error: o.pose_error,
-                failure: o.failure,
-                sim_secs: o.sim_secs,
-            }
-        }
-    })
+    match planned.bowl.as_deref() {
+        None => pick_and_place(
+            doc,
+            instance,
+            &planned.distractors,
+            seed,
+            PLACE_TARGET_XY,
+            &run,
+        ),
+        Some(bowl) => pour(doc, instance, bowl, seed, &run),
+    }
 }
 
 #[cfg(test)]

@@ -75,8 +75,14 @@ fn bins<'a>(
                 .collect();
             let bin = ChartBin {
                 range: [low, high],
-                pick: Rate::new(of.iter().filter(|e| e.pick_success).count(), of.len()),
-                stage: Rate::new(of.iter().filter(|e| e.stage_success()).count(), of.len()),
+                pick: Rate::new(
+                    of.iter().filter(|e| e.outcome.pick_success).count(),
+                    of.len(),
+                ),
+                stage: Rate::new(
+                    of.iter().filter(|e| e.outcome.stage_success()).count(),
+                    of.len(),
+                ),
             };
             low = high;
             bin
@@ -128,20 +134,30 @@ pub fn chart_data(inputs: &[PathBuf]) -> Result<ChartData, TaskError> {
     Ok(ChartData {
         stage: stage.unwrap_or_default(),
         episodes: episodes.len(),
+        // Episodes without an estimate of their target have no error to bin.
         by_translation_cm: bins(
             episodes
                 .iter()
-                .filter(|e| e.pose_error.rotation_deg < OTHER_ROTATION_DEG),
+                .filter(|e| error_of(e).rotation_deg < OTHER_ROTATION_DEG),
             &TRANSLATION_BINS_CM,
-            |e| e.pose_error.translation_m * 100.0,
+            |e| error_of(e).translation_m * 100.0,
         ),
         by_rotation_deg: bins(
             episodes
                 .iter()
-                .filter(|e| e.pose_error.translation_m < OTHER_TRANSLATION_M),
+                .filter(|e| error_of(e).translation_m < OTHER_TRANSLATION_M),
             &ROTATION_BINS_DEG,
-            |e| e.pose_error.rotation_deg,
+            |e| error_of(e).rotation_deg,
         ),
+    })
+}
+
+/// An episode's pose error; infinite without an estimate, so that no bin holds it.
+fn error_of(e: &EpisodeResult) -> crate::PoseError {
+    e.outcome.pose_error.unwrap_or(crate::PoseError {
+        translation_m: f64::INFINITY,
+        rotation_deg: f64::INFINITY,
+        scale_rel: f64::INFINITY,
     })
 }
 
@@ -333,18 +349,18 @@ mod tests {
             instance: "water_cup_10".into(),
             bowl: None,
             distractors: vec![],
-            pick_success: pick,
-            place_success: Some(place),
-            pour_success: None,
-            pour_fraction: None,
-            pose_error: PoseError {
-                translation_m: t_m,
-                rotation_deg: r_deg,
-                scale_rel: 0.0,
+            outcome: crate::EpisodeOutcome {
+                pick_success: pick,
+                place_success: Some(place),
+                pose_error: Some(PoseError {
+                    translation_m: t_m,
+                    rotation_deg: r_deg,
+                    scale_rel: 0.0,
+                }),
+                sim_secs: 10.0,
+                ..Default::default()
             },
-            failure: None,
             wall_secs: 1.0,
-            sim_secs: 10.0,
         }
     }
 

@@ -20,6 +20,7 @@
 
 mod assets;
 mod bench;
+mod calibration;
 mod chart;
 mod control;
 mod dataset_cmd;
@@ -33,15 +34,16 @@ mod render_cmd;
 mod segmentation_cmd;
 mod simulate;
 mod stage1_cmd;
-mod transnet_source;
+mod stats;
 mod urdf_info;
 mod view_cmd;
 
 pub use assets::{ASSETS_ENV, AssetsError, assets_dir};
 pub use bench::{
-    BenchOptions, BenchTask, EpisodeResult, PLACE_TARGET_XY, Rate, bench, merge_results,
-    parse_shard, results_table, run_one,
+    BenchOptions, BenchTask, CategorySummary, EpisodeResult, PLACE_TARGET_XY, Rate,
+    ResultsDocument, bench, merge_results, parse_shard, results_table, run_one,
 };
+pub use calibration::CalibrationError;
 pub use chart::{ChartBin, ChartData, FONT_CANDIDATES, chart_data, draw_chart};
 pub use control::{ArmController, CONTROL_RATE_HZ, GripHold};
 pub use dataset_cmd::{
@@ -49,8 +51,8 @@ pub use dataset_cmd::{
 };
 pub use demo::{ReachResult, demo_reach};
 pub use episode::{
-    EpisodeRun, POUR_SPHERES, POUR_SUCCESS_FRACTION, PickPlaceOutcome, PoseError, PoseSource,
-    PourOutcome, pick_and_place, pour,
+    EpisodeOutcome, EpisodeRun, EpisodeSeeds, ORACLE_MIN_PIXELS, POUR_SPHERE_RADIUS_M,
+    POUR_SPHERES, POUR_SUCCESS_FRACTION, PoseError, PoseSource, TARGET_IOU, pick_and_place, pour,
 };
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};

@@ -19,9 +19,7 @@ use std::path::{Path, PathBuf};
 
 use clearbench_robot::RobotModel;
 use clearbench_sim::objects::Category;
-use clearbench_sim::render::{
-    CameraSpec, DepthProfile, Frame, LinkMesh, RenderScene, render, robot_visual_meshes,
-};
+use clearbench_sim::render::{Frame, LinkMesh, robot_visual_meshes};
 use clearbench_sim::{SimWorld, TableSpec};
 use nalgebra::{Isometry3, Point3};
 
@@ -35,11 +33,6 @@ use crate::{TaskError, frame_to_image};
 
 /// State samples (transforms, joints, gripper) per second of simulated time.
 pub const LOG_RATE_HZ: f64 = 30.0;
-
-/// Resolution scale of the logged head camera: half of the 640×480 sensor. A full frame takes
-/// about 375 ms to ray-trace on the 2-core development machine, a quarter of an episode's
-/// wall time; a 320×240 frame with the same field of view costs a quarter of that.
-pub const LOG_CAMERA_SCALE: f64 = 0.5;
 
 /// The frame the head camera's images are in.
 pub const CAMERA_FRAME: &str = "head_camera_rgb_optical_frame";
@@ -400,29 +393,17 @@ impl Recorder {
         })
     }
 
-    /// Renders the head camera (at [`LOG_CAMERA_SCALE`], `l515` sensor; table texture, light
-    /// and tint from `look_seed`, sensor noise from `noise_seed`) and logs the frame.
-    pub fn look(&mut self, world: &mut SimWorld, look_seed: u64, noise_seed: u64) {
+    /// Logs `frame`, the head camera's look at `time_secs` that perception was given.
+    pub fn look(&mut self, frame: &Frame, time_secs: f64) {
         if self.error.is_some() || self.finished {
             return;
         }
         let shot = (|| -> Result<CameraShot, String> {
-            let world_from_camera = world.link_pose(CAMERA_FRAME).map_err(|e| e.to_string())?;
-            let scene = RenderScene::from_world(world, look_seed).map_err(|e| e.to_string())?;
-            let camera = CameraSpec::default().scaled(LOG_CAMERA_SCALE);
-            let frame = render(
-                &scene,
-                &camera,
-                &world_from_camera,
-                DepthProfile::L515,
-                noise_seed,
-            )
-            .map_err(|e| e.to_string())?;
-            let (points, colors) = back_project(&frame);
-            let (completed, completed_colors) = completed_points(&frame, noise_seed)?;
+            let (points, colors) = back_project(frame);
+            let (completed, completed_colors) = completed_points(frame, 0)?;
             Ok(CameraShot {
-                time_secs: world.time_secs(),
-                frame,
+                time_secs,
+                frame: frame.clone(),
                 points,
                 colors,
                 completed,

@@ -1,0 +1,127 @@
+//! The benchmark's episodes: pick-and-place, and pouring from a cup filled with water spheres
+//! into a bowl. Both look once with the head camera, take the detection the task points at as
+//! the object, plan a side grasp from it among the other detections, pick, and then either
+//! put the object down upright at a target or tilt it over the bowl.
+//!
+//! - [`perceive`]: the pose sources, observations and detections, pointing at the target;
+//! - [`runner`]: the world, controller, camera and source of one episode, the shared phases;
+//! - [`pick_place`] and [`pour`]: the two tasks;
+//! - [`layout`]: where the objects stand; [`seeds`]: the episode's named random streams.
+
+mod layout;
+pub(crate) mod perceive;
+mod pick_place;
+mod pour;
+mod runner;
+mod seeds;
+
+pub use perceive::{ORACLE_MIN_PIXELS, PoseSource, TARGET_IOU};
+pub use pick_place::pick_and_place;
+pub use pour::{POUR_SPHERE_RADIUS_M, POUR_SPHERES, POUR_SUCCESS_FRACTION, pour};
+pub use seeds::EpisodeSeeds;
+
+use clearbench_sim::objects::{ObjectModel, find_object};
+
+use crate::record::EpisodeLog;
+use crate::{CalibrationError, TaskError};
+
+/// How far the target's estimate was from the truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PoseError {
+    /// Translation error, m.
+    pub translation_m: f64,
+    /// Error of the symmetry axis, degrees.
+    pub rotation_deg: f64,
+    /// Largest relative scale error.
+    pub scale_rel: f64,
+}
+
+/// The outcome of one episode, of either task.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeOutcome {
+    /// The target's estimate error; `None` when no detection was the target.
+    pub pose_error: Option<PoseError>,
+    /// The object was ≥ 5 cm above the table and still held after 1 s.
+    pub pick_success: bool,
+    /// Pick-and-place: the object rests upright (< 10°) within 3 cm of the target, released.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place_success: Option<bool>,
+    /// Pouring: at least [`POUR_SUCCESS_FRACTION`] of the water ended in the bowl.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pour_success: Option<bool>,
+    /// Pouring: share of the water spheres inside the bowl at the end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pour_fraction: Option<f64>,
+    /// Pick-and-place: final distance of the object from the place target, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place_error_m: Option<f64>,
+    /// Final tilt of the object, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_deg: Option<f64>,
+    /// Why the episode stopped short, if it did.
+    pub failure: Option<String>,
+    /// Simulated time, s.
+    pub sim_secs: f64,
+}
+
+impl EpisodeOutcome {
+    /// Whether the second stage (place or pour) succeeded.
+    pub fn stage_success(&self) -> bool {
+        self.place_success.or(self.pour_success).unwrap_or(false)
+    }
+}
+
+/// How an episode runs: where its detections come from, the camera's calibration error, its
+/// budget and its log.
+#[derive(Clone, Copy, Debug)]
+pub struct EpisodeRun<'a> {
+    /// Where the robot's detections come from.
+    pub pose_source: &'a PoseSource,
+    /// The head camera's calibration error, drawn from the episode's seed.
+    pub calibration_error: CalibrationError,
+    /// Simulated time after which the episode fails with [`TaskError::Timeout`], s.
+    pub budget_secs: f64,
+    /// Where the episode is logged.
+    pub log: &'a EpisodeLog,
+}
+
+impl<'a> EpisodeRun<'a> {
+    /// `pose_source` with the default calibration error, a 60 s budget and no log.
+    pub fn new(pose_source: &'a PoseSource) -> Self {
+        Self {
+            pose_source,
+            calibration_error: CalibrationError::default(),
+            budget_secs: 60.0,
+            log: &NO_LOG,
+        }
+    }
+
+    /// Fails on a budget that is not finite and positive, or bad source options.
+    pub fn check(&self) -> Result<(), TaskError> {
+        if !(self.budget_secs.is_finite() && self.budget_secs > 0.0) {
+            return Err(TaskError::Usage(format!(
+                "--budget-secs {}: expected a finite number of seconds > 0",
+                self.budget_secs
+            )));
+        }
+        self.pose_source.check()
+    }
+}
+
+static NO_LOG: EpisodeLog = EpisodeLog {
+    mcap: None,
+    rrd: None,
+    viewer: false,
+};
+
+/// The models of named library instances.
+fn models_of(names: &[&str]) -> Result<Vec<ObjectModel>, TaskError> {
+    names
+        .iter()
+        .map(|name| {
+            find_object(name)
+                .map(|spec| ObjectModel::new(&spec))
+                .ok_or_else(|| TaskError::Usage(format!("unknown object instance {name:?}")))
+        })
+        .collect()
+}

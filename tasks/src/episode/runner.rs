@@ -1,0 +1,381 @@
+//! The episode runner: the world, the controller (which steps the world and then records each
+//! tick), the head camera and the pose source of one episode, and the phases both tasks share.
+
+use clearbench_perception::Detection;
+use clearbench_robot::fetch::{GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY, TUCK};
+use clearbench_robot::ik::{
+    ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
+};
+use clearbench_robot::motion::{CartesianMove, GripperCommand, MoveLimits, hold};
+use clearbench_robot::planning::{GraspParams, GraspPlan, ObjectEstimate, plan_side_grasp};
+use clearbench_robot::{RobotModel, UrdfDocument};
+use clearbench_sim::objects::Category;
+use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
+use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
+use nalgebra::{DVector, Isometry3, Point3, Vector3};
+
+use super::perceive::{LookTruth, category_of, detect, observation_of};
+use super::seeds::EpisodeSeeds;
+use super::{EpisodeRun, PoseError, PoseSource};
+use crate::record::{CAMERA_FRAME, EventLevel, LoggedBox, Recorder};
+use crate::{ArmController, GripHold, TaskError};
+
+/// How long the arm takes from tucked to ready, s.
+const RAISE_ARM_SECS: f64 = 2.5;
+
+/// How long a lifted object is held before the pick is judged, s.
+const HOLD_CHECK_SECS: f64 = 1.0;
+
+/// Free space the grasp approach keeps from other objects, m: half the Fetch gripper's width
+/// (its palm is 13 cm wide) and 1 cm.
+const GRIPPER_CLEARANCE_M: f64 = 0.075;
+
+/// Where the fingers close along a category's height, from the bottom: wine glasses on the
+/// bowl, above their centre of mass; the others at the centre.
+fn grasp_height_fraction(category: Category) -> f64 {
+    match category {
+        Category::WineCup => 0.65,
+        Category::Bowl | Category::WaterCup => 0.5,
+    }
+}
+
+/// What one look of the head camera gave: the detections, and the renderer's truth of the
+/// same image (for pointing at the target and scoring only).
+pub(crate) struct Look {
+    /// What the pose source found.
+    pub detections: Vec<Detection>,
+    /// The renderer's truth of the look.
+    pub truth: LookTruth,
+}
+
+impl Look {
+    /// The detection the task means by the simulated object `name`, and the others (the
+    /// obstacles, false positives included), as the planner's estimates. Fails with the
+    /// episode's failure when no detection overlaps the object enough.
+    pub fn split(&self, name: &str) -> Result<(Detection, Vec<ObjectEstimate>), String> {
+        let Some(k) = self.truth.point_at(name, &self.detections) else {
+            return Err(format!(
+                "perception: no detection is {name} ({} found)",
+                self.detections.len()
+            ));
+        };
+        let others = self
+            .detections
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != k)
+            .map(|(j, d)| estimate_of(d, j))
+            .collect();
+        Ok((self.detections[k].clone(), others))
+    }
+}
+
+/// A detection as the planner takes it, called `detection J`.
+pub(crate) fn estimate_of(detection: &Detection, j: usize) -> ObjectEstimate {
+    ObjectEstimate {
+        name: format!("detection {j}"),
+        world_from_object: detection.world_from_object,
+        size_m: detection.size_m,
+    }
+}
+
+/// Why a pick failed.
+pub(crate) struct PickFailure {
+    /// What happened.
+    pub failure: String,
+    /// The object's tilt then, degrees.
+    pub tilt_deg: f64,
+}
+
+/// The robot, world, controller, camera and pose source of one episode.
+pub(crate) struct Runner<'a> {
+    pub model: RobotModel,
+    pub ready: DVector<f64>,
+    pub world: SimWorld,
+    pub controller: ArmController,
+    pub table_z: f64,
+    start: Isometry3<f64>,
+    pub seeds: EpisodeSeeds,
+    source: &'a PoseSource,
+    /// `true_camera_from_believed`: the episode's calibration error.
+    calibration: Isometry3<f64>,
+    looks: u64,
+}
+
+impl<'a> Runner<'a> {
+    /// The Fetch with its arm tucked and its head looking at the table with `objects`.
+    pub fn new(
+        doc: &UrdfDocument,
+        objects: Vec<ObjectPlacement>,
+        seeds: EpisodeSeeds,
+        run: &EpisodeRun<'a>,
+        title: &str,
+    ) -> Result<Self, TaskError> {
+        let model: RobotModel = doc.model()?;
+        // The head looks down at the table, where the camera sees the objects. The robot
+        // looks with its arm tucked, out of the camera's view, and then raises it to the
+        // ready pose the IK works from.
+        let head = [("head_tilt_joint", crate::HEAD_TILT_RAD)];
+        let ready = model.configuration_from_named(READY.into_iter().chain(head))?;
+        let look = model.configuration_from_named(TUCK.into_iter().chain(head))?;
+        // The wheels, head and bellows stay put: locking them and merging the links on fixed
+        // joints makes a physics step about twice as fast.
+        let simplification = RobotSimplification {
+            locked_joints: IDLE_IN_TABLE_TASKS
+                .iter()
+                .filter(|name| model.dof_of(name).is_ok())
+                .map(|name| (*name).to_owned())
+                .collect(),
+            merge_fixed_links: true,
+        };
+        let spec = WorldSpec {
+            robot: Some((doc.clone(), look.clone())),
+            objects,
+            simplification,
+            ..Default::default()
+        };
+        let mut world = SimWorld::new(spec, seeds.scene())?;
+        let table_z = world.spec().table.as_ref().map_or(0.0, |t| t.top_z());
+        let mut controller = ArmController::new(model.clone(), ready.clone())?;
+        controller.set_budget(run.budget_secs);
+        let start = controller.commanded_gripper_pose();
+        controller.set_command(look);
+        controller.set_recorder(Recorder::open(run.log, title, &mut world, &model)?);
+        let calibration = run.calibration_error.draw(&mut seeds.calibration());
+        Ok(Self {
+            model,
+            ready,
+            world,
+            controller,
+            table_z,
+            start,
+            seeds,
+            source: run.pose_source,
+            calibration,
+            looks: 0,
+        })
+    }
+
+    /// Logs a task event, if the episode is logged.
+    pub fn event(&mut self, level: EventLevel, text: &str) {
+        if let Some(r) = self.controller.recorder() {
+            r.event(&self.world, level, text);
+        }
+    }
+
+    /// One look of the head camera: the `l515` frame is rendered once, handed to the pose
+    /// source as an observation (the camera pose as the robot believes it) and logged as is,
+    /// with the detections' boxes.
+    pub fn look(&mut self) -> Result<Look, TaskError> {
+        let k = self.looks;
+        self.looks += 1;
+        let world_from_camera = self.world.link_pose(CAMERA_FRAME)?;
+        let scene = RenderScene::from_world(&mut self.world, self.seeds.scene())?;
+        let frame = render(
+            &scene,
+            &CameraSpec::default(),
+            &world_from_camera,
+            DepthProfile::L515,
+            self.seeds.sensor(k),
+        )?;
+        let time_secs = self.world.time_secs();
+        let observation = observation_of(&frame, world_from_camera * self.calibration, time_secs);
+        let truth = LookTruth::of_frame(&frame);
+        let detections = detect(self.source, &observation, &truth, &self.seeds, k)?;
+        if let Some(r) = self.controller.recorder() {
+            r.look(&frame, time_secs);
+            let boxes: Vec<LoggedBox> = detections
+                .iter()
+                .enumerate()
+                .map(|(j, d)| LoggedBox {
+                    name: format!("detection {j}"),
+                    category: category_of(d),
+                    world_from_box: d.world_from_object,
+                    size_m: d.size_m,
+                })
+                .collect();
+            r.boxes(&self.world, &boxes);
+        }
+        Ok(Look { detections, truth })
+    }
+
+    /// How far `detection` is from the truth of the simulated object `name` (scoring only).
+    pub fn pose_error(&self, name: &str, detection: &Detection) -> Result<PoseError, TaskError> {
+        let truth = self.world.body_pose(name)?;
+        let size = self.world.objects()[name].size();
+        Ok(PoseError {
+            translation_m: (detection.world_from_object.translation.vector
+                - truth.translation.vector)
+                .norm(),
+            rotation_deg: (detection.world_from_object.rotation * Vector3::z())
+                .angle(&(truth.rotation * Vector3::z()))
+                .to_degrees(),
+            scale_rel: detection
+                .size_m
+                .iter()
+                .zip(size)
+                .map(|(e, t)| (e / t - 1.0).abs())
+                .fold(0.0, f64::max),
+        })
+    }
+
+    /// Logs how the episode ended and completes its log files: `result` unless the log fails.
+    pub fn conclude<T>(
+        &mut self,
+        result: Result<T, TaskError>,
+        failure: impl Fn(&T) -> Option<String>,
+    ) -> Result<T, TaskError> {
+        let Some(mut recorder) = self.controller.take_recorder() else {
+            return result;
+        };
+        recorder.sample(&mut self.world);
+        let (level, text) = match &result {
+            Ok(o) => match failure(o) {
+                None => (EventLevel::Info, "outcome: success".to_owned()),
+                Some(f) => (EventLevel::Warning, format!("outcome: failed, {f}")),
+            },
+            Err(e) => (EventLevel::Error, format!("outcome: stopped, {e}")),
+        };
+        recorder.event(&self.world, level, &text);
+        let finished = recorder.finish();
+        let value = result?;
+        finished.map(|()| value)
+    }
+
+    /// Keeps the robot still for `secs` while the world settles.
+    pub fn settle(&mut self, secs: f64) -> Result<(), TaskError> {
+        let q = self.controller.commanded().clone();
+        self.controller.move_joints(&mut self.world, &q, secs)?;
+        Ok(())
+    }
+
+    /// Raises the arm from where it looked to the ready pose, in joint space: first into
+    /// the ready shape while still turned to the side (beside the robot, clear of the table),
+    /// then turned to the front at the ready height, above the objects.
+    pub fn raise_arm(&mut self) -> Result<(), TaskError> {
+        self.event(EventLevel::Info, "phase: raise arm");
+        let pan = self.model.dof_of("shoulder_pan_joint")?;
+        let mut beside = self.ready.clone();
+        beside[pan] = self.controller.commanded()[pan];
+        for target in [beside, self.ready.clone()] {
+            self.controller
+                .move_joints(&mut self.world, &target, RAISE_ARM_SECS / 2.0)?;
+        }
+        Ok(())
+    }
+
+    /// A side grasp of `target` of the estimated `category` that the arm reaches (checked by
+    /// running the IK kinematically from the ready pose), avoiding `obstacles`.
+    pub fn plan_grasp(
+        &self,
+        target: &ObjectEstimate,
+        category: Category,
+        obstacles: &[ObjectEstimate],
+    ) -> Result<GraspPlan, clearbench_robot::RobotError> {
+        let model = &self.model;
+        let controlled = Controlled::fetch_arm(model)?;
+        let posture = PostureTask::new(model, self.ready.clone(), 1e-5)?;
+        let configuration = ConfigurationLimit::new(0.95)?;
+        let velocity = VelocityLimit::from_model(model, &controlled);
+        let ik_limits: [&dyn Limit; 2] = [&configuration, &velocity];
+        let mut reachable = |pose: &Isometry3<f64>| {
+            let Ok(mut task) = FrameTask::new(model, GRIPPER_LINK, 1.0, 1.0) else {
+                return false;
+            };
+            task.set_target(*pose).is_ok()
+                && reach(
+                    model,
+                    &self.ready,
+                    &controlled,
+                    &task,
+                    &posture,
+                    &ik_limits,
+                    0.01,
+                    600,
+                    (1e-3, 0.01),
+                )
+                .is_some()
+        };
+        let params = GraspParams {
+            support_z_m: Some(self.table_z),
+            height_fraction: grasp_height_fraction(category),
+            clearance_m: GRIPPER_CLEARANCE_M,
+            ..GraspParams::default()
+        };
+        plan_side_grasp(
+            target,
+            obstacles,
+            &Point3::origin(),
+            &params,
+            &mut reachable,
+        )
+    }
+
+    /// Approaches open, closes on the object, lifts and holds. The pick succeeds (judged on
+    /// the simulated object `instance`'s truth) when it is ≥ 5 cm above the table and still
+    /// in the gripper after [`HOLD_CHECK_SECS`].
+    pub fn pick(
+        &mut self,
+        instance: &str,
+        grasp: &GraspPlan,
+    ) -> Result<Option<PickFailure>, TaskError> {
+        self.event(EventLevel::Info, "phase: approach");
+        let (world, controller) = (&mut self.world, &mut self.controller);
+        let limits = MoveLimits::default();
+        controller.grip(world, &GripperCommand::open(0.05, 60.0))?;
+        // Come in from above the pre-grasp pose so that the arm never sweeps through the object.
+        let above = nalgebra::Translation3::new(0.0, 0.0, 0.25) * grasp.pre_grasp;
+        controller.follow(world, &CartesianMove::new(self.start, above, &limits)?, 0.2)?;
+        controller.follow(
+            world,
+            &CartesianMove::new(above, grasp.pre_grasp, &limits)?,
+            0.3,
+        )?;
+        // The last 10 cm slowly, so that a light cup is not shoved.
+        let slow = MoveLimits {
+            max_speed_m_s: 0.04,
+            ..MoveLimits::default()
+        };
+        controller.follow(
+            world,
+            &CartesianMove::new(grasp.pre_grasp, grasp.grasp, &slow)?,
+            0.3,
+        )?;
+        self.event(EventLevel::Info, "phase: close gripper");
+        let (world, controller) = (&mut self.world, &mut self.controller);
+        controller.grip(world, &GripperCommand::close(60.0)?)?;
+        controller.follow(world, &hold(grasp.grasp, 0.8)?, 0.0)?;
+        controller.hold_grip(GripHold::default());
+        self.event(EventLevel::Info, "phase: lift");
+        let (world, controller) = (&mut self.world, &mut self.controller);
+        controller.follow(
+            world,
+            &CartesianMove::new(grasp.grasp, grasp.lift, &limits)?,
+            0.0,
+        )?;
+        controller.follow(world, &hold(grasp.lift, HOLD_CHECK_SECS)?, 0.0)?;
+        // The success check: the simulator's truth.
+        let lifted = world.body_pose(instance)?;
+        let bottom = lifted.translation.z - world.objects()[instance].size()[2] / 2.0;
+        let gripper = world.link_pose(GRIPPER_LINK)?;
+        let held = (gripper.translation.vector - lifted.translation.vector).norm() < 0.05;
+        if bottom - self.table_z >= 0.05 && held {
+            return Ok(None);
+        }
+        Ok(Some(PickFailure {
+            failure: format!(
+                "pick: object bottom {:.1} cm above the table, {} the gripper",
+                (bottom - self.table_z) * 100.0,
+                if held { "in" } else { "not in" }
+            ),
+            tilt_deg: tilt_deg(&lifted),
+        }))
+    }
+}
+
+/// Tilt of an object's symmetry axis from vertical, degrees.
+pub(crate) fn tilt_deg(pose: &Isometry3<f64>) -> f64 {
+    (pose.rotation * Vector3::z())
+        .angle(&Vector3::z())
+        .to_degrees()
+}
