@@ -1,9 +1,13 @@
 //! Fixed-seed oracle pick-and-place episodes of a water cup and a wine glass, alone and among
-//! distractors, succeed: the object is lifted 5 cm and held for 1 s, then rests upright within
-//! 3 cm of the target; with a wrong size the object is still set down on the table.
+//! distractors, succeed with the camera's exact pose (no calibration error: the robot's
+//! mechanics alone): the object is lifted 5 cm and held for 1 s, then rests upright within
+//! 3 cm of the target; with a wrong size the object is still set down on the table. The rates
+//! under the default calibration error are measured in `success_rates.rs`.
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_tasks::{EpisodeRun, PoseSource, default_fetch_urdf, pick_and_place};
+use clearbench_tasks::{
+    CalibrationError, EpisodeRun, PoseSource, default_fetch_urdf, pick_and_place,
+};
 
 #[test]
 fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
@@ -20,7 +24,10 @@ fn oracle_pick_and_place_of_cups() -> Result<(), Box<dyn std::error::Error>> {
             others,
             seed,
             [0.75, -0.15],
-            &EpisodeRun::new(&PoseSource::Oracle),
+            &EpisodeRun {
+                calibration_error: CalibrationError::NONE,
+                ..EpisodeRun::new(&PoseSource::Oracle)
+            },
         )?;
         println!("{instance} seed {seed}: {outcome:?}");
         assert!(
@@ -71,7 +78,10 @@ fn a_wrong_height_is_set_down_where_the_arm_feels_the_table()
             &[],
             seed,
             [0.75, -0.15],
-            &EpisodeRun::new(&source),
+            &EpisodeRun {
+                calibration_error: CalibrationError::NONE,
+                ..EpisodeRun::new(&source)
+            },
         )?;
         println!("seed {seed}: {outcome:?}");
         let scale_rel = outcome.pose_error.map_or(0.0, |e| e.scale_rel);
