@@ -370,7 +370,7 @@ pub fn check_channels(named: &[(&str, usize)], levels: usize) -> Result<(), Stri
         return Err(format!("levels {levels}: at most {MAX_LEVELS}"));
     }
     for &(name, c) in named {
-        if c == 0 || c % NORM_GROUPS != 0 || c << levels > MAX_CHANNELS {
+        if c == 0 || !c.is_multiple_of(NORM_GROUPS) || c > MAX_CHANNELS >> levels {
             return Err(format!(
                 "{name} {c}: expected a positive multiple of {NORM_GROUPS} (the group norm's \
                  groups), at most {} channels at the deepest level",

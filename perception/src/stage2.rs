@@ -261,7 +261,7 @@ impl crate::stage1::NetworkConfig for PoseNetConfig {
                 return Err(format!("{name} {v}: expected 1 to {max}"));
             }
         }
-        if self.width % self.heads != 0 {
+        if !self.width.is_multiple_of(self.heads) {
             return Err(format!(
                 "width {} is not a multiple of heads {}",
                 self.width, self.heads
