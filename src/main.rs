@@ -473,7 +473,7 @@ enum Command {
     },
     /// Print the assets folder in use (the Fetch URDF, the shipped weights): CLEARBENCH_ASSETS,
     /// else an assets/ folder beside the executable or above it, else
-    /// <exe dir>/../share/clearbench/assets, else the source tree's.
+    /// `<exe dir>/../share/clearbench/assets`, else the source tree's.
     Assets,
     /// List the transparent object library (instances, split, sizes, s_prior).
     Objects {

@@ -357,10 +357,12 @@ pub fn unit_vectors(x: Tensor<4>) -> Tensor<4> {
     x / norm
 }
 
-/// Largest channel count and depth a loaded config may ask for: far above the shipped
-/// networks, below what would exhaust memory.
-const MAX_CHANNELS: usize = 4096;
-const MAX_LEVELS: usize = 8;
+/// Largest channel count a loaded config may ask for at its deepest level: far above the
+/// shipped networks, below what would exhaust memory.
+pub const MAX_CHANNELS: usize = 4096;
+
+/// Most levels a loaded U-Net config may ask for.
+pub const MAX_LEVELS: usize = 8;
 
 /// Fails unless `channels` (named) are positive multiples of [`NORM_GROUPS`] and at most
 /// [`MAX_CHANNELS`] at the deepest of `levels` (at most [`MAX_LEVELS`]); group norm and the
