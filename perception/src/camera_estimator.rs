@@ -11,6 +11,7 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::PerceptionError;
+use crate::dataset::RgbdImage;
 use crate::observation::{Detection, Estimator, Mask, Observation};
 use crate::segmentation::{InstanceMask, Segmentation, Segmenter, predicted_image};
 use crate::transnet::TransNet;
@@ -54,10 +55,20 @@ impl<'a> CameraEstimator<'a> {
         segmentation: &Segmentation,
     ) -> Result<Vec<Detection>, PerceptionError> {
         observation.check()?;
+        self.estimate(observation, &observation.to_image(), segmentation)
+    }
+
+    /// [`detect_in`](Self::detect_in) with the checked observation's `image` already made.
+    fn estimate(
+        &mut self,
+        observation: &Observation,
+        image: &RgbdImage,
+        segmentation: &Segmentation,
+    ) -> Result<Vec<Detection>, PerceptionError> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(self.looks);
         self.looks += 1;
-        let image = predicted_image(&observation.to_image(), segmentation);
+        let image = predicted_image(image, segmentation);
         let results = self
             .net
             .estimate_image(&image, &self.device, rng.next_u64())?;
@@ -90,10 +101,9 @@ impl Estimator for CameraEstimator<'_> {
 
     fn detect(&mut self, observation: &Observation) -> Result<Vec<Detection>, PerceptionError> {
         observation.check()?;
-        let segmentation = self
-            .segmenter
-            .segment(&observation.to_image(), &self.device)?;
-        self.detect_in(observation, &segmentation)
+        let image = observation.to_image();
+        let segmentation = self.segmenter.segment(&image, &self.device)?;
+        self.estimate(observation, &image, &segmentation)
     }
 }
 
