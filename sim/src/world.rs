@@ -19,6 +19,11 @@ pub const TIMESTEP_SECS: f64 = 1.0 / 240.0;
 /// Standard gravity, m/s².
 pub const GRAVITY_M_S2: f64 = 9.81;
 
+/// How far a contact pair may drift before Rapier recomputes its contacts instead of reusing
+/// them, m: under half the thinnest container wall (2.5 mm), so that nothing pushed slowly
+/// against a wall crosses it on stale contacts.
+pub const CONTACT_RECYCLE_DISTANCE_M: f64 = 0.001;
+
 /// The table in front of the robot: a static box standing on the floor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TableSpec {
@@ -119,6 +124,13 @@ impl SimWorld {
         // contact plane; for a cup made of hundreds of boxes it keeps speculative points and
         // drops the supporting ones, and a bowl sinks 8 mm into the table and rocks over.
         physics.integration_parameters.contact_clustering = false;
+        // Rapier reuses a pair's contacts until the pair has drifted 5 cm since they were
+        // computed. A finger closing slowly on a cup whose wall is 2.5 mm thick drifts less than
+        // that and slides through the wall on stale contacts; recomputed every millimetre
+        // (under half the thinnest wall), they hold.
+        physics
+            .integration_parameters
+            .normalized_contact_recycle_distance = CONTACT_RECYCLE_DISTANCE_M as Real;
         let gravity = Vector3::new(0.0, 0.0, -GRAVITY_M_S2);
         physics.gravity = vector(&gravity);
         let mut world = Self {
