@@ -132,4 +132,18 @@ pub enum RobotError {
         /// Why each candidate failed.
         reason: String,
     },
+    /// The fingers closed well inside the object's estimated width.
+    #[error(
+        "grasp check: the fingers closed to {:.1} cm on `{object}`, estimated {:.1} cm wide: not held as planned",
+        width_m * 100.0,
+        estimated_m * 100.0
+    )]
+    GraspCheck {
+        /// The object.
+        object: String,
+        /// Distance between the finger faces, m.
+        width_m: f64,
+        /// The object's estimated width, m.
+        estimated_m: f64,
+    },
 }

@@ -34,3 +34,11 @@ pub const IDLE_IN_TABLE_TASKS: [&str; 5] = [
 
 /// The link the grasp frame is attached to.
 pub const GRIPPER_LINK: &str = "gripper_link";
+
+/// The finger joints, right (towards the gripper's +y) then left.
+pub const FINGER_JOINTS: [&str; 2] = ["r_gripper_finger_joint", "l_gripper_finger_joint"];
+
+/// How far each finger's inner face sits beyond its joint position from the gripper's
+/// centre plane, m: the joint origin is 15.4 mm off centre and the 14 mm pad is centred
+/// 7.4 mm back from it, so a face is at `q + 1.0 mm`.
+pub const FINGER_FACE_INSET_M: f64 = 0.015425 - 0.0074 - 0.007;

@@ -240,6 +240,66 @@ pub fn plan_place(
     }
 }
 
+/// What the fingers of a closed gripper measure: each finger's joint position (its opening
+/// from the gripper's centre plane), m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FingerReading {
+    /// The right finger, on the gripper's +y side.
+    pub right_m: f64,
+    /// The left finger, on the gripper's −y side.
+    pub left_m: f64,
+}
+
+/// A grasp as its fingers measured it: the robot's own evidence of where the object sits in
+/// the hand, which the place and the pour use instead of the planned grasp.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraspCheck {
+    /// Distance between the finger faces, m.
+    pub width_m: f64,
+    /// The held object's centre along the gripper's y, midway between the faces, m.
+    pub offset_m: f64,
+    /// The planned grasp with the object moved to the measured offset in the hand.
+    pub grasp: GraspPlan,
+}
+
+/// Narrowest grip, as a share of the estimated width, that still counts as holding the object
+/// as planned: the cups' walls taper and curve, so their width at the grasp height is at least
+/// 70 % of the widest, and the rest leaves room for the estimate's scale error.
+pub const MIN_GRIP_WIDTH_SHARE: f64 = 0.6;
+
+/// Checks a closed grasp of `estimate` by its fingers' `reading` (faces `face_inset_m` beyond
+/// the joint positions): fails when the fingers closed well inside the estimated width (on
+/// nothing, or not around the object), and otherwise moves the held object to where the
+/// fingers centre it.
+pub fn check_grasp(
+    grasp: &GraspPlan,
+    estimate: &ObjectEstimate,
+    reading: FingerReading,
+    face_inset_m: f64,
+) -> Result<GraspCheck, RobotError> {
+    let faces = [
+        reading.right_m + face_inset_m,
+        reading.left_m + face_inset_m,
+    ];
+    let width_m = faces[0] + faces[1];
+    let estimated = estimate.size_m[0].max(estimate.size_m[1]);
+    if !(width_m.is_finite() && width_m >= MIN_GRIP_WIDTH_SHARE * estimated) {
+        return Err(RobotError::GraspCheck {
+            object: estimate.name.clone(),
+            width_m,
+            estimated_m: estimated,
+        });
+    }
+    let offset_m = (faces[0] - faces[1]) / 2.0;
+    let mut checked = grasp.clone();
+    checked.gripper_from_object.translation.vector.y = offset_m;
+    Ok(GraspCheck {
+        width_m,
+        offset_m,
+        grasp: checked,
+    })
+}
+
 /// A pour: the cup upright above the bowl, then tilted about its lip, which stays over the
 /// bowl and sinks towards the rim as the cup turns (the cup's body rises out of the way).
 #[derive(Clone, Debug, PartialEq)]
@@ -374,6 +434,17 @@ pub fn plan_pour(
 mod tests {
     use super::*;
 
+    /// The default side grasp of `target` with nothing in the way and everything reachable.
+    fn grasp_of(target: &ObjectEstimate) -> Result<GraspPlan, RobotError> {
+        plan_side_grasp(
+            target,
+            &[],
+            &Point3::origin(),
+            &GraspParams::default(),
+            &mut |_| true,
+        )
+    }
+
     fn cup(name: &str, x: f64, y: f64, width: f64) -> ObjectEstimate {
         ObjectEstimate {
             name: name.into(),
@@ -422,6 +493,38 @@ mod tests {
             (plan.grasp.translation.z - 0.78).abs() < 1e-12,
             "tall cups at the centre"
         );
+        Ok(())
+    }
+
+    #[test]
+    fn the_fingers_move_the_held_object_and_catch_a_bad_grasp() -> Result<(), RobotError> {
+        let target = cup("water_cup_09", 0.7, 0.0, 0.07);
+        let plan = grasp_of(&target)?;
+        // Closed on a 6.6 cm wide cup held 4 mm towards the right finger.
+        let reading = FingerReading {
+            right_m: 0.037 - 0.001,
+            left_m: 0.029 - 0.001,
+        };
+        let checked = check_grasp(&plan, &target, reading, 0.001)?;
+        assert!((checked.width_m - 0.066).abs() < 1e-12);
+        assert!((checked.offset_m - 0.004).abs() < 1e-12);
+        let held = plan.grasp * checked.grasp.gripper_from_object;
+        let planned = plan.grasp * plan.gripper_from_object;
+        let moved = held.translation.vector - planned.translation.vector;
+        assert!((moved - plan.grasp.rotation * Vector3::new(0.0, 0.004, 0.0)).norm() < 1e-12);
+        // The place puts the gripper where that object ends up on the target.
+        let on = Point3::new(0.5, 0.3, 0.72);
+        let place = plan_place(&checked.grasp, target.size_m, &on, 0.0, 0.1);
+        let placed = place.place * checked.grasp.gripper_from_object;
+        assert!((placed.translation.vector.xy() - on.coords.xy()).norm() < 1e-12);
+        // One finger inside the wall, or nothing between them.
+        for (right_m, left_m) in [(0.03, 0.005), (0.0, 0.0), (f64::NAN, 0.03)] {
+            let bad = check_grasp(&plan, &target, FingerReading { right_m, left_m }, 0.001);
+            assert!(
+                matches!(bad, Err(RobotError::GraspCheck { .. })),
+                "{right_m} {left_m}"
+            );
+        }
         Ok(())
     }
 
@@ -476,13 +579,7 @@ mod tests {
     #[test]
     fn pour_keeps_the_cup_upright_then_tilts_it_about_its_lip() -> Result<(), RobotError> {
         let target = cup("water_cup_09", 0.7, 0.2, 0.07);
-        let grasp = plan_side_grasp(
-            &target,
-            &[],
-            &Point3::origin(),
-            &GraspParams::default(),
-            &mut |_| true,
-        )?;
+        let grasp = grasp_of(&target)?;
         let bowl = ObjectEstimate {
             name: "bowl_09".into(),
             world_from_object: Isometry3::translation(0.75, -0.1, 0.75),

@@ -1,11 +1,12 @@
 //! Driving the simulated Fetch with the robot crate's IK at a fixed control rate.
 
-use clearbench_robot::fetch::GRIPPER_LINK;
+use clearbench_robot::fetch::{FINGER_JOINTS as FINGERS, GRIPPER_LINK};
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, IkSolver, Limit, PostureTask, Task, VelocityLimit,
     integrate,
 };
 use clearbench_robot::motion::{GripperCommand, Motion};
+use clearbench_robot::planning::FingerReading;
 use clearbench_robot::{KinematicsData, RobotModel, forward_kinematics};
 use clearbench_sim::{SimWorld, TIMESTEP_SECS};
 use nalgebra::{DVector, Isometry3};
@@ -18,9 +19,6 @@ pub const CONTROL_RATE_HZ: f64 = 120.0;
 
 /// Physics steps per control tick.
 const STEPS_PER_TICK: usize = 2;
-
-/// The Fetch's finger joints.
-const FINGERS: [&str; 2] = ["r_gripper_finger_joint", "l_gripper_finger_joint"];
 
 /// Holding an object: how the two fingers share their squeeze.
 ///
@@ -78,6 +76,11 @@ pub struct ArmController {
     data: KinematicsData,
     /// Simulated time after which [`ArmController::follow`] stops with a timeout, s.
     budget_secs: f64,
+    /// The configuration coordinates of [`FINGERS`].
+    fingers: [usize; 2],
+    /// Where the gripper command takes each finger; the fingers' commands move there at the
+    /// finger joints' velocity limit, m.
+    finger_targets: [f64; 2],
     /// The hold of a closed gripper, while it holds.
     hold: Option<GripHold>,
     /// The episode's log, sampled after every tick.
@@ -92,6 +95,8 @@ impl ArmController {
         let posture = PostureTask::new(&model, q_start.clone(), 1e-5)?;
         let velocity_limit = VelocityLimit::from_model(&model, &controlled);
         let data = KinematicsData::new(&model);
+        let fingers = [model.dof_of(FINGERS[0])?, model.dof_of(FINGERS[1])?];
+        let finger_targets = fingers.map(|dof| q_start[dof]);
         Ok(Self {
             controlled,
             solver: IkSolver::new(),
@@ -103,6 +108,8 @@ impl ArmController {
             data,
             model,
             budget_secs: f64::INFINITY,
+            fingers,
+            finger_targets,
             hold: None,
             recorder: None,
         })
@@ -172,10 +179,9 @@ impl ArmController {
         command: &GripperCommand,
     ) -> Result<(), TaskError> {
         for finger in FINGERS {
-            let dof = self.model.dof_of(finger)?;
-            self.q_command[dof] = command.finger_position_m;
             world.set_effort_limit(finger, command.max_force_n)?;
         }
+        self.finger_targets = [command.finger_position_m; 2];
         self.hold = None;
         Ok(())
     }
@@ -184,6 +190,27 @@ impl ArmController {
     /// until the next [`ArmController::grip`].
     pub fn hold_grip(&mut self, hold: GripHold) {
         self.hold = Some(hold);
+    }
+
+    /// The fingers' measured joint positions: proprioception, as a real gripper reports it.
+    pub fn finger_reading(&self, world: &SimWorld) -> Result<FingerReading, TaskError> {
+        let q = world.joint_positions()?;
+        Ok(FingerReading {
+            right_m: q[self.fingers[0]],
+            left_m: q[self.fingers[1]],
+        })
+    }
+
+    /// Moves the fingers' commands one tick towards their targets, no faster than the finger
+    /// joints' velocity limit (the Fetch's 5 cm/s): a finger slammed onto glass at its motor's
+    /// full force pushes the object away, or through a wall a few millimetres thick.
+    fn move_fingers(&mut self) {
+        let dt = STEPS_PER_TICK as f64 * TIMESTEP_SECS;
+        for (dof, target) in self.fingers.into_iter().zip(self.finger_targets) {
+            let step = self.model.movable_joint(dof).velocity * dt;
+            let q = &mut self.q_command[dof];
+            *q += (target - *q).clamp(-step, step);
+        }
     }
 
     /// Shares the squeeze of a holding gripper between the fingers for the coming tick.
@@ -211,6 +238,7 @@ impl ArmController {
     /// Sets the commanded configuration, where the robot already is (its start in another
     /// posture than the IK's reference).
     pub fn set_command(&mut self, q: DVector<f64>) {
+        self.finger_targets = self.fingers.map(|dof| q[dof]);
         self.q_command = q;
     }
 
@@ -226,9 +254,15 @@ impl ArmController {
         let dt = 1.0 / CONTROL_RATE_HZ;
         let ticks = (secs / dt).ceil().max(1.0) as usize;
         let from = self.q_command.clone();
+        // The fingers go to the target's opening at their own pace.
+        self.finger_targets = self.fingers.map(|dof| target[dof]);
         for k in 1..=ticks {
             let blend = (1.0 - (std::f64::consts::PI * k as f64 / ticks as f64).cos()) / 2.0;
+            let fingers = self.fingers.map(|dof| self.q_command[dof]);
             self.q_command = &from + (target - &from) * blend;
+            for (dof, q) in self.fingers.into_iter().zip(fingers) {
+                self.q_command[dof] = q;
+            }
             self.step(world)?;
         }
         Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
@@ -242,6 +276,7 @@ impl ArmController {
                 budget_secs: self.budget_secs,
             });
         }
+        self.move_fingers();
         world.set_joint_command(&self.q_command)?;
         if let Some(hold) = self.hold {
             self.share_squeeze(world, &hold)?;

@@ -55,6 +55,12 @@ pub struct EpisodeOutcome {
     /// Pick-and-place: final distance of the object from the place target, m.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub place_error_m: Option<f64>,
+    /// Distance between the finger faces after the pick, m: the robot's grasp check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_width_m: Option<f64>,
+    /// Where the fingers centre the held object along the gripper's y, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub in_hand_offset_m: Option<f64>,
     /// Final tilt of the object, degrees.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tilt_deg: Option<f64>,

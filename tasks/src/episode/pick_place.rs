@@ -131,6 +131,18 @@ fn pick_and_place_in(
     if let Some(PickFailure { failure, tilt_deg }) = runner.pick(instance, &grasp)? {
         return Ok(failed(runner, failure, tilt_deg));
     }
+    // From here on the object is where the fingers say it is.
+    let checked = match runner.check_grasp(&grasp, &estimate)? {
+        Ok(checked) => checked,
+        Err(e) => {
+            let tilt = tilt_deg(&runner.world.body_pose(instance)?);
+            return Ok(EpisodeOutcome {
+                pick_success: true,
+                ..failed(runner, e.to_string(), tilt)
+            });
+        }
+    };
+    let grasp = checked.grasp;
     runner.event(EventLevel::Info, "phase: carry");
     let set_down = carry_and_set_down(runner, &grasp, &estimate, tallest, place_xy)?;
     runner.event(EventLevel::Info, "phase: release");
@@ -172,6 +184,8 @@ fn pick_and_place_in(
         }),
         sim_secs: world.time_secs(),
         place_error_m: Some(error),
+        grasp_width_m: Some(checked.width_m),
+        in_hand_offset_m: Some(checked.offset_m),
         tilt_deg: Some(tilt),
         ..EpisodeOutcome::default()
     })

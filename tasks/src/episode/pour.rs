@@ -152,6 +152,17 @@ fn pour_in(
     if let Some(PickFailure { failure, .. }) = runner.pick(cup, &grasp)? {
         return failed(runner, failure);
     }
+    // From here on the cup is where the fingers say it is.
+    let checked = match runner.check_grasp(&grasp, &cup_estimate)? {
+        Ok(checked) => checked,
+        Err(e) => {
+            return Ok(EpisodeOutcome {
+                pick_success: true,
+                ..failed(runner, e.to_string())?
+            });
+        }
+    };
+    let grasp = checked.grasp;
     let plan = plan_pour(
         &grasp,
         cup_estimate.size_m,
@@ -188,6 +199,8 @@ fn pour_in(
         pour_fraction: Some(fraction),
         failure: (!pour_success)
             .then(|| format!("pour: {:.0} % of the water in the bowl", fraction * 100.0)),
+        grasp_width_m: Some(checked.width_m),
+        in_hand_offset_m: Some(checked.offset_m),
         sim_secs: runner.world.time_secs(),
         ..EpisodeOutcome::default()
     })

@@ -2,12 +2,16 @@
 //! tick), the head camera and the pose source of one episode, and the phases both tasks share.
 
 use clearbench_perception::Detection;
-use clearbench_robot::fetch::{GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY, TUCK};
+use clearbench_robot::fetch::{
+    FINGER_FACE_INSET_M, GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY, TUCK,
+};
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
 };
 use clearbench_robot::motion::{CartesianMove, GripperCommand, MoveLimits, hold};
-use clearbench_robot::planning::{GraspParams, GraspPlan, ObjectEstimate, plan_side_grasp};
+use clearbench_robot::planning::{
+    GraspCheck, GraspParams, GraspPlan, ObjectEstimate, check_grasp, plan_side_grasp,
+};
 use clearbench_robot::{RobotModel, UrdfDocument};
 use clearbench_sim::objects::Category;
 use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
@@ -370,6 +374,32 @@ impl<'a> Runner<'a> {
             ),
             tilt_deg: tilt_deg(&lifted),
         }))
+    }
+}
+
+impl Runner<'_> {
+    /// The robot's check of the object in its hand by the fingers' measured positions (see
+    /// [`check_grasp`]): the same for every pose source. Logged either way.
+    pub fn check_grasp(
+        &mut self,
+        grasp: &GraspPlan,
+        estimate: &ObjectEstimate,
+    ) -> Result<Result<GraspCheck, clearbench_robot::RobotError>, TaskError> {
+        let reading = self.controller.finger_reading(&self.world)?;
+        let check = check_grasp(grasp, estimate, reading, FINGER_FACE_INSET_M);
+        match &check {
+            Ok(c) => self.event(
+                EventLevel::Info,
+                &format!(
+                    "grasp check: {:.1} cm between the fingers (estimated {:.1} cm wide), held {:+.1} mm off the gripper's centre",
+                    c.width_m * 100.0,
+                    estimate.size_m[0].max(estimate.size_m[1]) * 100.0,
+                    c.offset_m * 1000.0
+                ),
+            ),
+            Err(e) => self.event(EventLevel::Warning, &e.to_string()),
+        }
+        Ok(check)
     }
 }
 
