@@ -7,6 +7,7 @@
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
+use burn::prelude::Config;
 use burn::tensor::Device;
 use clearbench_perception::WeightsPath;
 use clearbench_perception::dataset::{DatasetInfo, RgbdImage};
@@ -19,7 +20,7 @@ use clearbench_perception::silhouette::refine;
 use clearbench_perception::stage1::load_consistency;
 use clearbench_perception::stage2::{PoseEstimate, PoseNetConfig, Stage2};
 use clearbench_perception::transnet::TransNet;
-use clearbench_sim::objects::Split;
+use clearbench_sim::objects::{Category, ObjectModel, Split, library};
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{DatasetOptions, generate_dataset};
 use nalgebra::Vector3;
@@ -219,5 +220,48 @@ fn the_silhouette_recovers_sizes_and_its_calibration_is_written() -> TestResult 
     assert!(missing.contains("pose.json"), "{missing}");
     std::fs::remove_dir_all(&data).ok();
     std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+/// The shipped configs' size ranges (written from `clearbench objects`, to the millimetre) are
+/// the training split's, as `size_ranges` computes them from its views.
+#[test]
+fn shipped_size_ranges_are_the_training_instances() -> TestResult {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/weights");
+    for sub in ["stage2", "baseline"] {
+        let path = root.join(sub).join("pose.json");
+        let config = PoseNetConfig::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let ranges = config
+            .silhouette_size_range_m
+            .ok_or_else(|| format!("{}: no silhouette_size_range_m", path.display()))?;
+        for (k, category) in [Category::Bowl, Category::WaterCup, Category::WineCup]
+            .into_iter()
+            .enumerate()
+        {
+            let sizes: Vec<[f64; 3]> = library()
+                .iter()
+                .filter(|s| s.category == category && s.split == Split::Train)
+                .map(|s| ObjectModel::new(s).size())
+                .collect();
+            let fold = |f: fn(f64, f64) -> f64, init: f64, a: fn(&[f64; 3]) -> f64| {
+                sizes.iter().map(a).fold(init, f)
+            };
+            let width = |s: &[f64; 3]| s[0].max(s[1]);
+            let height = |s: &[f64; 3]| s[2];
+            let expected = [
+                fold(f64::min, f64::INFINITY, width),
+                fold(f64::max, 0.0, width),
+                fold(f64::min, f64::INFINITY, height),
+                fold(f64::max, 0.0, height),
+            ];
+            for (shipped, truth) in ranges[k].iter().zip(expected) {
+                assert!(
+                    (f64::from(*shipped) - truth).abs() <= 0.0005 + 1e-6,
+                    "{sub} {category:?}: shipped {:?}, training split {expected:?}",
+                    ranges[k]
+                );
+            }
+        }
+    }
     Ok(())
 }

@@ -171,22 +171,44 @@ pub fn load_predicted_pose_samples(
     Ok((info, samples, missed))
 }
 
+/// The sizes of the distinct instances of `category` among `samples`, m.
+fn instance_sizes(samples: &[PoseSample], category: usize) -> Vec<[f64; 3]> {
+    let instances: BTreeMap<&str, [f64; 3]> = samples
+        .iter()
+        .filter(|s| s.category == category)
+        .map(|s| (s.instance.as_str(), s.size_m))
+        .collect();
+    instances.into_values().collect()
+}
+
 /// `s_prior`: the mean scale of each category's distinct instances among `samples`, m
 /// (zero for a category without any).
 pub fn scale_priors(samples: &[PoseSample]) -> Vec<[f32; 3]> {
-    let mut instances: BTreeMap<&str, (usize, [f64; 3])> = BTreeMap::new();
-    for s in samples {
-        instances.insert(&s.instance, (s.category, s.size_m));
-    }
     (0..CATEGORIES)
         .map(|c| {
-            let sizes: Vec<[f64; 3]> = instances
-                .values()
-                .filter(|(k, _)| *k == c)
-                .map(|(_, s)| *s)
-                .collect();
+            let sizes = instance_sizes(samples, c);
             let n = sizes.len().max(1) as f64;
             [0, 1, 2].map(|a| (sizes.iter().map(|s| s[a]).sum::<f64>() / n) as f32)
+        })
+        .collect()
+}
+
+/// Per category, the least and greatest width and height of the training instances in
+/// `samples`, `[w_min, w_max, h_min, h_max]`, m (see
+/// [`PoseNetConfig::silhouette_size_range_m`]); a category without samples gets its whole
+/// range open.
+pub fn size_ranges(samples: &[PoseSample]) -> Vec<[f32; 4]> {
+    (0..CATEGORIES)
+        .map(|c| {
+            let mut r = [f64::INFINITY, 0.0, f64::INFINITY, 0.0];
+            for s in instance_sizes(samples, c) {
+                let w = s[0].max(s[1]);
+                r = [r[0].min(w), r[1].max(w), r[2].min(s[2]), r[3].max(s[2])];
+            }
+            if r[1] == 0.0 {
+                r = [1e-3, 1e3, 1e-3, 1e3];
+            }
+            r.map(|x| x as f32)
         })
         .collect()
 }
@@ -457,6 +479,7 @@ pub fn train_pose(
         embedding: options.embedding,
         input: options.input,
         silhouette_base_ratio: Some(ratios),
+        silhouette_size_range_m: Some(size_ranges(samples)),
         ..PoseNetConfig::new(priors)
     };
     let checkpoint = Checkpoint {
@@ -534,6 +557,7 @@ pub fn calibrate_stage2(
     })?;
     let (ratios, errors) = calibrate(samples, &config.scale_prior_m);
     config.silhouette_base_ratio = Some(ratios.clone());
+    config.silhouette_size_range_m = Some(size_ranges(samples));
     weights.save_config(&config)?;
     Ok((ratios, errors))
 }

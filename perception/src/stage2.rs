@@ -121,6 +121,12 @@ pub struct PoseNetConfig {
     /// file has no such field): the estimates are not refined, as in the paper's pipeline.
     #[config(default = "None")]
     pub silhouette_base_ratio: Option<Vec<f32>>,
+    /// Per category, the least and greatest width and height of the training instances,
+    /// `[w_min, w_max, h_min, h_max]`, m: a refined size beyond them by more than
+    /// [`crate::silhouette::SIZE_RANGE_MARGIN_REL`] comes from a bad mask, and the network's
+    /// estimate is kept. `None`: no such check.
+    #[config(default = "None")]
+    pub silhouette_size_range_m: Option<Vec<[f32; 4]>>,
 }
 
 /// Two linear layers with a ReLU between them, applied to every point.
@@ -272,6 +278,14 @@ impl crate::stage1::NetworkConfig for PoseNetConfig {
                 "neighbours {} of {} points",
                 self.neighbours, self.points
             ));
+        }
+        for (k, r) in self.silhouette_size_range_m.iter().flatten().enumerate() {
+            let ordered = r[0] <= r[1] && r[2] <= r[3];
+            if !(r.iter().all(|x| x.is_finite() && *x > 0.0) && ordered) {
+                return Err(format!(
+                    "silhouette_size_range_m[{k}] {r:?}: expected 0 < w_min <= w_max and 0 < h_min <= h_max"
+                ));
+            }
         }
         Ok(())
     }
