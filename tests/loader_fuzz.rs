@@ -1,6 +1,7 @@
 //! The loaders survive damaged files: 1000 seeded random mutations each of the shipped Fetch
-//! URDF, a weights config, a weights file, a dataset image folder and its `dataset.json` never
-//! panic, and every error they give names the file it is about.
+//! URDF, a weights config, a weights file, a dataset image folder and its `dataset.json`, and
+//! an episode's MCAP log replayed by `view`, never panic or hang, and every error they give
+//! names the file it is about.
 
 use std::path::{Path, PathBuf};
 
@@ -10,9 +11,13 @@ use clearbench_perception::segmentation::Segmenter;
 use clearbench_perception::stage1::load_consistency;
 use clearbench_perception::{DatasetInfo, Device, RgbdImage};
 use clearbench_robot::{PackagePath, UrdfDocument};
+use clearbench_sim::objects::Category;
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
-use clearbench_tasks::{DatasetOptions, generate_dataset};
+use clearbench_tasks::record::EpisodeLog;
+use clearbench_tasks::{
+    BenchOptions, BenchTask, DatasetOptions, ViewTarget, generate_dataset, replay_mcap, run_one,
+};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
 
@@ -260,5 +265,51 @@ fn damaged_dataset_images_give_errors_naming_the_file() -> Result<(), Box<dyn st
         names(DatasetInfo::read(&out), "dataset.json")
     });
     std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+/// Longest a replay of a damaged log may take before the test calls it a hang, s (a whole
+/// one takes well under one).
+const REPLAY_LIMIT_SECS: u64 = 20;
+
+#[test]
+fn damaged_episode_logs_give_errors_naming_the_file() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = temp("mcap");
+    let mcap = dir.join("episode.mcap");
+    // A short log: the first 1.5 s of a pick-and-place (the look, its frame and the first
+    // states), ended by the budget.
+    let options = BenchOptions {
+        episodes: 1,
+        categories: vec![Category::WaterCup],
+        budget_secs: 1.5,
+        ..BenchOptions::new(BenchTask::PickPlace)
+    };
+    let log = EpisodeLog {
+        mcap: Some(mcap.clone()),
+        rrd: None,
+        viewer: false,
+    };
+    run_one(&options, 0, &log)?;
+    let rrd = dir.join("replay.rrd");
+    let whole = replay_mcap(&mcap, &ViewTarget::File(rrd.clone()), false)?;
+    assert!(whole.camera_frames == 1 && whole.messages > 40, "{whole:?}");
+    fuzz_file(30, &mcap, usize::MAX, || {
+        let (path, target) = (mcap.clone(), ViewTarget::File(rrd.clone()));
+        let (done, result) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let replayed = replay_mcap(&path, &target, true).map_err(|e| e.to_string());
+            done.send(replayed).ok();
+        });
+        match result.recv_timeout(std::time::Duration::from_secs(REPLAY_LIMIT_SECS)) {
+            Ok(replayed) => names(replayed, "episode.mcap"),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Err(TestCaseError::fail(format!(
+                "the replay hung (over {REPLAY_LIMIT_SECS} s)"
+            ))),
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                Err(TestCaseError::fail("the replay panicked"))
+            }
+        }
+    });
+    std::fs::remove_dir_all(&dir).ok();
     Ok(())
 }
