@@ -247,6 +247,9 @@ enum Command {
         /// Write the episode's Rerun recording here.
         #[arg(long, value_name = "FILE")]
         rrd: Option<PathBuf>,
+        /// Print where the wall time went: physics by Rapier's stages, the looks, the rest.
+        #[arg(long)]
+        profile: bool,
     },
     /// Replay an episode into Rerun: an MCAP file written by `--mcap`, or a benchmark episode
     /// run now (`--task`). Spawns the viewer when `rerun` is on PATH, otherwise writes a .rrd.
@@ -568,15 +571,20 @@ fn run(cli: Cli) -> Result<(), clearbench_tasks::TaskError> {
             list,
             mcap,
             rrd,
+            profile,
         } => {
             let options = bench_options(task.into(), list)?;
             let log = EpisodeLog {
                 mcap,
                 rrd,
                 viewer: false,
+                profile,
             };
             let result = run_one(&options, episode, &log)?;
             print_episode(&result);
+            if let Some(profile) = &result.outcome.profile {
+                print!("{}", profile.report(result.outcome.sim_secs));
+            }
             for file in [&log.mcap, &log.rrd].into_iter().flatten() {
                 println!("log: {}", file.display());
             }

@@ -119,7 +119,7 @@ fn a_logged_pick_and_place_reads_back_from_mcap_and_rrd() -> Result<()> {
     let log = EpisodeLog {
         mcap: Some(dir.join("episode.mcap")),
         rrd: Some(dir.join("episode.rrd")),
-        viewer: false,
+        ..EpisodeLog::none()
     };
     let result = run_one(&options(BenchTask::PickPlace), 0, &log)?;
     assert!(result.outcome.pick_success, "{result:?}");

@@ -286,8 +286,7 @@ fn damaged_episode_logs_give_errors_naming_the_file() -> Result<(), Box<dyn std:
     };
     let log = EpisodeLog {
         mcap: Some(mcap.clone()),
-        rrd: None,
-        viewer: false,
+        ..EpisodeLog::none()
     };
     run_one(&options, 0, &log)?;
     let rrd = dir.join("replay.rrd");

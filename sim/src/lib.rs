@@ -15,11 +15,16 @@ mod convert;
 mod error;
 pub mod layout;
 pub mod objects;
+mod profile;
 pub mod render;
 mod robot;
 mod simplify;
 mod world;
 
 pub use error::SimError;
+pub use profile::PhysicsProfile;
 pub use robot::{MotorGains, RobotSimplification, SimRobot};
-pub use world::{GRAVITY_M_S2, ObjectPlacement, SimWorld, TIMESTEP_SECS, TableSpec, WorldSpec};
+pub use world::{
+    CONTACT_RECYCLE_DISTANCE_M, GRAVITY_M_S2, ObjectPlacement, SimWorld, TIMESTEP_SECS, TableSpec,
+    WorldSpec,
+};

@@ -1,6 +1,7 @@
 //! The simulated scene: robot, table, floor and objects in one Rapier world.
 
 use std::collections::BTreeMap;
+use std::time::Instant;
 
 use clearbench_robot::UrdfDocument;
 use nalgebra::{DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -10,6 +11,7 @@ use rapier3d::prelude::*;
 
 use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
 use crate::objects::{BoxPiece, DecompositionParams, ObjectModel, find_object};
+use crate::profile::PhysicsProfile;
 use crate::{MotorGains, RobotSimplification, SimError, SimRobot};
 
 /// The fixed physics timestep, s: 240 Hz, so that 2–4 mm glass walls stop 4 mm liquid
@@ -113,6 +115,7 @@ pub struct SimWorld {
     gravity: Vector3<f64>,
     steps: u64,
     seed: u64,
+    profile: Option<PhysicsProfile>,
 }
 
 impl SimWorld {
@@ -142,6 +145,7 @@ impl SimWorld {
             gravity,
             steps: 0,
             seed,
+            profile: None,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
 
@@ -358,13 +362,31 @@ impl SimWorld {
 
     /// Advances the simulation by one [`TIMESTEP_SECS`]: motors first, then physics.
     pub fn step(&mut self) {
+        let motors_started = self.profile.is_some().then(Instant::now);
         // Joint motors track the command, compensating gravity at the current state.
         if let Some(robot) = &mut self.robot {
             robot.update_motors(&self.gravity, &mut self.physics.multibody_joints);
         }
+        let motors_ms = motors_started.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
         // Contacts, constraints and integration.
         self.physics.step();
         self.steps += 1;
+        if let Some(profile) = &mut self.profile {
+            profile.add_step(&self.physics.physics_pipeline.counters, motors_ms);
+        }
+    }
+
+    /// Starts summing Rapier's per-stage counters over the following steps (see
+    /// [`SimWorld::profile`]); a profile already running starts over.
+    pub fn start_profiling(&mut self) {
+        self.physics.physics_pipeline.counters.enable();
+        self.profile = Some(PhysicsProfile::default());
+    }
+
+    /// The steps' time by stage since [`SimWorld::start_profiling`], or `None` when not
+    /// profiling.
+    pub fn profile(&self) -> Option<&PhysicsProfile> {
+        self.profile.as_ref()
     }
 
     /// Simulated time since construction or reset, s.

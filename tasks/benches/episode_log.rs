@@ -38,7 +38,7 @@ fn episode_log(c: &mut Criterion) {
             EpisodeLog {
                 mcap: Some(dir.join("e.mcap")),
                 rrd: Some(dir.join("e.rrd")),
-                viewer: false,
+                ..EpisodeLog::none()
             },
         ),
     ];

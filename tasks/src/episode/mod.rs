@@ -20,6 +20,7 @@ pub use pick_place::pick_and_place;
 pub use pour::{POUR_SPHERE_RADIUS_M, POUR_SPHERES, POUR_SUCCESS_FRACTION, pour};
 pub use seeds::EpisodeSeeds;
 
+use clearbench_sim::PhysicsProfile;
 use clearbench_sim::objects::{ObjectModel, find_object};
 
 use crate::record::EpisodeLog;
@@ -68,6 +69,44 @@ pub struct EpisodeOutcome {
     pub failure: Option<String>,
     /// Simulated time, s.
     pub sim_secs: f64,
+    /// Where the episode's wall time went, when it was profiled ([`EpisodeLog::profile`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<EpisodeProfile>,
+}
+
+/// Where one episode's wall time went: the physics by stage, the head camera's looks
+/// (rendering and the pose source), and the rest (control, IK, recording).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeProfile {
+    /// From building the world to the outcome, ms.
+    pub wall_ms: f64,
+    /// The looks: rendering the frame and the pose source's estimate, ms.
+    pub looks_ms: f64,
+    /// The physics steps by stage.
+    pub physics: PhysicsProfile,
+}
+
+impl EpisodeProfile {
+    /// The profile as text: the split of the wall time, then the physics stages' table.
+    pub fn report(&self, sim_secs: f64) -> String {
+        let physics_ms = self.physics.motors_ms + self.physics.step_ms;
+        let rest_ms = (self.wall_ms - physics_ms - self.looks_ms).max(0.0);
+        let share = |ms: f64| 100.0 * ms / self.wall_ms.max(f64::MIN_POSITIVE);
+        format!(
+            "{:.2} s of wall time for {sim_secs:.1} s simulated ({:.1}x real time): \
+             physics {:.0} ms ({:.1} %), looks {:.0} ms ({:.1} %), \
+             control, IK and logging {:.0} ms ({:.1} %)\n{}",
+            self.wall_ms / 1e3,
+            sim_secs / (self.wall_ms / 1e3).max(f64::MIN_POSITIVE),
+            physics_ms,
+            share(physics_ms),
+            self.looks_ms,
+            share(self.looks_ms),
+            rest_ms,
+            share(rest_ms),
+            self.physics.table()
+        )
+    }
 }
 
 impl EpisodeOutcome {
@@ -118,6 +157,7 @@ static NO_LOG: EpisodeLog = EpisodeLog {
     mcap: None,
     rrd: None,
     viewer: false,
+    profile: false,
 };
 
 /// The models of named library instances.

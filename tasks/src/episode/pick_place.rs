@@ -87,7 +87,7 @@ pub fn pick_and_place(
     let title = format!("pick-place {instance} seed {seed}");
     let mut runner = Runner::new(doc, placements, seeds, run, &title)?;
     let result = pick_and_place_in(&mut runner, instance, place_xy);
-    runner.conclude(result, |o| o.failure.clone())
+    runner.conclude(result)
 }
 
 /// [`pick_and_place`] in its built runner.

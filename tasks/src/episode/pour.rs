@@ -70,7 +70,7 @@ pub fn pour(
     let title = format!("pour {cup} into {bowl} seed {seed}");
     let mut runner = Runner::new(doc, placements, seeds, run, &title)?;
     let result = pour_in(&mut runner, cup, bowl, &bowl_model);
-    runner.conclude(result, |o| o.failure.clone())
+    runner.conclude(result)
 }
 
 /// The share of `water` inside the simulated `bowl` (the success check: truth).

@@ -17,10 +17,11 @@ use clearbench_sim::objects::Category;
 use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
 use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use std::time::Instant;
 
 use super::perceive::{LookTruth, category_of, detect, observation_of};
 use super::seeds::EpisodeSeeds;
-use super::{EpisodeRun, PoseError, PoseSource};
+use super::{EpisodeOutcome, EpisodeProfile, EpisodeRun, PoseError, PoseSource};
 use crate::record::{CAMERA_FRAME, EventLevel, LoggedBox, Recorder};
 use crate::{ArmController, GripHold, TaskError};
 
@@ -104,6 +105,9 @@ pub(crate) struct Runner<'a> {
     /// `true_camera_from_believed`: the episode's calibration error.
     calibration: Isometry3<f64>,
     looks: u64,
+    /// When the runner was built, and the wall time its looks took, ms (for the profile).
+    started: Instant,
+    looks_ms: f64,
 }
 
 impl<'a> Runner<'a> {
@@ -138,7 +142,11 @@ impl<'a> Runner<'a> {
             simplification,
             ..Default::default()
         };
+        let started = Instant::now();
         let mut world = SimWorld::new(spec, seeds.scene())?;
+        if run.log.profile {
+            world.start_profiling();
+        }
         let table_z = world.spec().table.as_ref().map_or(0.0, |t| t.top_z());
         let mut controller = ArmController::new(model.clone(), ready.clone())?;
         controller.set_budget(run.budget_secs);
@@ -157,6 +165,8 @@ impl<'a> Runner<'a> {
             source: run.pose_source,
             calibration,
             looks: 0,
+            started,
+            looks_ms: 0.0,
         })
     }
 
@@ -171,6 +181,13 @@ impl<'a> Runner<'a> {
     /// source as an observation (the camera pose as the robot believes it) and logged as is,
     /// with the detections' boxes.
     pub fn look(&mut self) -> Result<Look, TaskError> {
+        let started = Instant::now();
+        let look = self.look_now();
+        self.looks_ms += started.elapsed().as_secs_f64() * 1e3;
+        look
+    }
+
+    fn look_now(&mut self) -> Result<Look, TaskError> {
         let k = self.looks;
         self.looks += 1;
         let world_from_camera = self.world.link_pose(CAMERA_FRAME)?;
@@ -224,17 +241,24 @@ impl<'a> Runner<'a> {
     }
 
     /// Logs how the episode ended and completes its log files: `result` unless the log fails.
-    pub fn conclude<T>(
+    pub fn conclude(
         &mut self,
-        result: Result<T, TaskError>,
-        failure: impl Fn(&T) -> Option<String>,
-    ) -> Result<T, TaskError> {
+        result: Result<EpisodeOutcome, TaskError>,
+    ) -> Result<EpisodeOutcome, TaskError> {
+        let result = result.map(|outcome| EpisodeOutcome {
+            profile: self.world.profile().map(|physics| EpisodeProfile {
+                wall_ms: self.started.elapsed().as_secs_f64() * 1e3,
+                looks_ms: self.looks_ms,
+                physics: physics.clone(),
+            }),
+            ..outcome
+        });
         let Some(mut recorder) = self.controller.take_recorder() else {
             return result;
         };
         recorder.sample(&mut self.world);
         let (level, text) = match &result {
-            Ok(o) => match failure(o) {
+            Ok(o) => match &o.failure {
                 None => (EventLevel::Info, "outcome: success".to_owned()),
                 Some(f) => (EventLevel::Warning, format!("outcome: failed, {f}")),
             },

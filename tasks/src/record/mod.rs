@@ -46,6 +46,9 @@ pub struct EpisodeLog {
     pub rrd: Option<PathBuf>,
     /// Stream a Rerun recording to a viewer spawned from PATH.
     pub viewer: bool,
+    /// Time the episode by stage (Rapier's counters, the looks, the rest) into
+    /// [`EpisodeOutcome::profile`](crate::EpisodeOutcome::profile).
+    pub profile: bool,
 }
 
 impl EpisodeLog {
@@ -69,7 +72,7 @@ impl EpisodeLog {
         Self {
             mcap: mcap_dir.map(|d| name(d, "mcap")),
             rrd: rrd_dir.map(|d| name(d, "rrd")),
-            viewer: false,
+            ..Self::none()
         }
     }
 
