@@ -26,6 +26,14 @@ pub const GRAVITY_M_S2: f64 = 9.81;
 /// against a wall crosses it on stale contacts.
 pub const CONTACT_RECYCLE_DISTANCE_M: f64 = 0.001;
 
+/// How close two colliders come before Rapier gives them speculative contacts, m (Rapier's
+/// default is 2 cm). Every water sphere in a cup is within 2 cm of dozens of the cup's wall
+/// boxes and of its neighbours, and each such pair was a constraint for the solver; at 5 mm
+/// a pour's physics step is about four times as fast. A 4.5 mm sphere must move over 10.75 mm
+/// in one 240 Hz step (2.6 m/s, a 34 cm fall) to carry its centre from outside that distance
+/// past the middle of a 2.5 mm wall.
+pub const PREDICTION_DISTANCE_M: f64 = 0.005;
+
 /// The table in front of the robot: a static box standing on the floor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TableSpec {
@@ -134,6 +142,9 @@ impl SimWorld {
         physics
             .integration_parameters
             .normalized_contact_recycle_distance = CONTACT_RECYCLE_DISTANCE_M as Real;
+        physics
+            .integration_parameters
+            .normalized_prediction_distance = PREDICTION_DISTANCE_M as Real;
         let gravity = Vector3::new(0.0, 0.0, -GRAVITY_M_S2);
         physics.gravity = vector(&gravity);
         let mut world = Self {
