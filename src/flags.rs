@@ -3,7 +3,7 @@
 
 use std::process::ExitCode;
 
-use clap::error::ErrorKind;
+use clap::error::{ContextKind, ContextValue, ErrorKind};
 
 /// A float that is finite and ≥ 0: noise σ, simulated seconds.
 pub fn finite_non_negative(text: &str) -> Result<f64, String> {
@@ -45,7 +45,11 @@ fn number(text: &str) -> Result<f64, String> {
 /// other mistake (an unknown flag, a missing argument) as clap prints it, with its usage.
 pub fn print_parse_error(error: &clap::Error) -> ExitCode {
     match error.kind() {
-        ErrorKind::ValueValidation | ErrorKind::InvalidValue | ErrorKind::InvalidUtf8 => {
+        ErrorKind::InvalidValue => {
+            eprintln!("{}", invalid_value_line(error));
+            ExitCode::from(2)
+        }
+        ErrorKind::ValueValidation | ErrorKind::InvalidUtf8 => {
             let text = error.to_string();
             eprintln!("{}", text.lines().next().unwrap_or("error: invalid value"));
             ExitCode::from(2)
@@ -59,6 +63,27 @@ pub fn print_parse_error(error: &clap::Error) -> ExitCode {
             ExitCode::from(u8::try_from(error.exit_code()).unwrap_or(2))
         }
     }
+}
+
+/// A value outside a flag's names as one line: `error: --masks drawn: expected predicted or gt`.
+fn invalid_value_line(error: &clap::Error) -> String {
+    let text = |kind| match error.get(kind) {
+        Some(ContextValue::String(s)) => Some(s.clone()),
+        _ => None,
+    };
+    let flag = text(ContextKind::InvalidArg).unwrap_or_default();
+    // clap names the argument with its value placeholder: `--masks <MASKS>`.
+    let flag = flag.split_whitespace().next().unwrap_or_default();
+    let value = text(ContextKind::InvalidValue).unwrap_or_default();
+    let valid = match error.get(ContextKind::ValidValue) {
+        Some(ContextValue::Strings(names)) => match names.split_last() {
+            Some((last, [])) => last.clone(),
+            Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+            None => String::new(),
+        },
+        _ => String::new(),
+    };
+    format!("error: {flag} {value}: expected {valid}")
 }
 
 #[cfg(test)]

@@ -81,6 +81,21 @@ impl CameraSpec {
         }
     }
 
+    /// This camera at `width_px` × `height_px`, its intrinsics scaled along each axis: the
+    /// same field of view at another resolution (another aspect ratio stretches it).
+    pub fn with_resolution(&self, width_px: u32, height_px: u32) -> Self {
+        let sx = width_px as f64 / self.width_px as f64;
+        let sy = height_px as f64 / self.height_px as f64;
+        Self {
+            width_px,
+            height_px,
+            fx: self.fx * sx,
+            fy: self.fy * sy,
+            cx: self.cx * sx,
+            cy: self.cy * sy,
+        }
+    }
+
     /// The 3×3 intrinsic matrix `K`, row-major.
     pub fn k(&self) -> [[f64; 3]; 3] {
         [
