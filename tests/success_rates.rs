@@ -63,7 +63,7 @@ fn pick_and_place_with_the_oracle() -> Result<(), Box<dyn std::error::Error>> {
 
 #[test]
 fn pick_and_place_with_transnet() -> Result<(), Box<dyn std::error::Error>> {
-    // Measured with this build: 20 picks and 20 places of 20.
+    // Measured with this build: 20 picks and 19 places of 20.
     let (n, picks, places) = run(BenchTask::PickPlace, TRANSNET, 10, 101)?;
     assert_eq!(n, 20);
     assert!(
@@ -75,18 +75,18 @@ fn pick_and_place_with_transnet() -> Result<(), Box<dyn std::error::Error>> {
 
 #[test]
 fn pouring_with_the_oracle() -> Result<(), Box<dyn std::error::Error>> {
-    // Measured with this build: 8 picks and 8 pours of 8.
-    let (n, picks, pours) = run(BenchTask::Pour, PoseSource::Oracle, 4, 102)?;
-    assert_eq!(n, 8);
-    assert!(picks >= 7 && pours >= 7, "{picks} picks, {pours} pours");
+    // Measured with this build: 20 picks and 20 pours of 20.
+    let (n, picks, pours) = run(BenchTask::Pour, PoseSource::Oracle, 10, 102)?;
+    assert_eq!(n, 20);
+    assert!(picks >= 19 && pours >= 18, "{picks} picks, {pours} pours");
     Ok(())
 }
 
 #[test]
 fn pouring_with_transnet() -> Result<(), Box<dyn std::error::Error>> {
-    // Measured with this build: 8 picks and 8 pours of 8.
-    let (n, picks, pours) = run(BenchTask::Pour, TRANSNET, 4, 102)?;
-    assert_eq!(n, 8);
-    assert!(picks >= 7 && pours >= 7, "{picks} picks, {pours} pours");
+    // Measured with this build: 20 picks and 20 pours of 20.
+    let (n, picks, pours) = run(BenchTask::Pour, TRANSNET, 10, 102)?;
+    assert_eq!(n, 20);
+    assert!(picks >= 19 && pours >= 18, "{picks} picks, {pours} pours");
     Ok(())
 }
