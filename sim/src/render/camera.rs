@@ -71,21 +71,22 @@ impl CameraSpec {
     /// This camera with its resolution and intrinsics scaled by `scale`: the same field of
     /// view at another resolution.
     pub fn scaled(&self, scale: f64) -> Self {
-        Self {
-            width_px: ((self.width_px as f64 * scale).round() as u32).max(1),
-            height_px: ((self.height_px as f64 * scale).round() as u32).max(1),
-            fx: self.fx * scale,
-            fy: self.fy * scale,
-            cx: self.cx * scale,
-            cy: self.cy * scale,
-        }
+        let side = |px: u32| ((px as f64 * scale).round() as u32).max(1);
+        self.resampled(side(self.width_px), side(self.height_px), [scale; 2])
     }
 
     /// This camera at `width_px` × `height_px`, its intrinsics scaled along each axis: the
     /// same field of view at another resolution (another aspect ratio stretches it).
     pub fn with_resolution(&self, width_px: u32, height_px: u32) -> Self {
-        let sx = width_px as f64 / self.width_px as f64;
-        let sy = height_px as f64 / self.height_px as f64;
+        let scale = [
+            width_px as f64 / self.width_px as f64,
+            height_px as f64 / self.height_px as f64,
+        ];
+        self.resampled(width_px, height_px, scale)
+    }
+
+    /// This camera at `width_px` × `height_px` with its intrinsics scaled by `[sx, sy]`.
+    fn resampled(&self, width_px: u32, height_px: u32, [sx, sy]: [f64; 2]) -> Self {
         Self {
             width_px,
             height_px,
