@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use clearbench_robot::fetch::TUCK;
+use clearbench_robot::fetch::{HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK};
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render, render_into};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
@@ -12,9 +12,10 @@ use criterion::{Criterion, criterion_group, criterion_main};
 fn setup() -> Result<(RenderScene, nalgebra::Isometry3<f64>), Box<dyn std::error::Error>> {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
-    let q0 = doc
-        .model()?
-        .configuration_from_named(TUCK.into_iter().chain([("head_tilt_joint", 0.62)]))?;
+    let q0 = doc.model()?.configuration_from_named(
+        TUCK.into_iter()
+            .chain([(HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD)]),
+    )?;
     let objects = ["water_cup_09", "wine_cup_10", "bowl_09", "water_cup_10"]
         .map(|name| ObjectPlacement {
             instance: name.into(),
@@ -30,7 +31,7 @@ fn setup() -> Result<(RenderScene, nalgebra::Isometry3<f64>), Box<dyn std::error
     for _ in 0..60 {
         world.step();
     }
-    let camera = world.link_pose("head_camera_rgb_optical_frame")?;
+    let camera = world.link_pose(HEAD_CAMERA_FRAME)?;
     Ok((RenderScene::from_world(&mut world, 3)?, camera))
 }
 

@@ -110,6 +110,13 @@ impl CameraSpec {
     pub fn project(&self, p: &nalgebra::Point3<f64>) -> Option<[f64; 2]> {
         (p.z > 1e-6).then(|| [self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy])
     }
+
+    /// The point in the optical frame at depth `z` (along the optical axis) that projects to
+    /// pixel coordinates `[u, v]`: the inverse of [`project`](Self::project). Pixel `i`'s
+    /// centre is at `i + 0.5`; `z = 1` gives the pixel's ray direction, unnormalised.
+    pub fn unproject(&self, [u, v]: [f64; 2], z: f64) -> nalgebra::Point3<f64> {
+        nalgebra::Point3::new((u - self.cx) / self.fx * z, (v - self.cy) / self.fy * z, z)
+    }
 }
 
 /// How the depth sensor treats what it sees.

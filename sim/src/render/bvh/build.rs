@@ -1,0 +1,271 @@
+//! The binned SAH build of the binary tree and its collapse into the 8-wide tree.
+
+#[cfg(target_arch = "x86_64")]
+use pulp::x86::V3;
+use rapier3d::math::Vector as Vec3;
+
+use super::{Bvh, EMPTY, LEAF, NODE_W, Node, PACKET_BITS, Tri4, W, set_lane};
+
+const BINS: usize = 16;
+/// Largest binary leaf, triangles (at most `2^PACKET_BITS - 1` packets).
+const MAX_LEAF: usize = 16;
+/// SAH cost of one box step relative to one packet test.
+const TRAVERSAL_COST: f32 = 0.5;
+/// Deeper than this the binary build splits at the median, which bounds the tree's depth and
+/// so the traversal stack.
+const SAH_DEPTH: usize = 48;
+
+fn surface_area(min: Vec3, max: Vec3) -> f32 {
+    let d = (max - min).max(Vec3::ZERO);
+    2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+}
+
+fn packets_of(count: usize) -> f32 {
+    count.div_ceil(W) as f32
+}
+
+/// A node of the binary build tree.
+struct BuildNode {
+    min: Vec3,
+    max: Vec3,
+    /// Leaf: `(first, count)` in the build order; inner: children.
+    kind: BuildKind,
+}
+
+enum BuildKind {
+    Leaf(usize, usize),
+    Inner(usize, usize),
+}
+
+/// Binary SAH builder state.
+struct Builder<'a> {
+    bounds: &'a [(Vec3, Vec3)],
+    centroids: &'a [Vec3],
+    order: Vec<u32>,
+    nodes: Vec<BuildNode>,
+}
+
+impl Builder<'_> {
+    fn build(&mut self, first: usize, count: usize, depth: usize) -> usize {
+        let (mut min, mut max) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        let (mut cmin, mut cmax) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        for &i in &self.order[first..first + count] {
+            let (lo, hi) = self.bounds[i as usize];
+            min = min.min(lo);
+            max = max.max(hi);
+            cmin = cmin.min(self.centroids[i as usize]);
+            cmax = cmax.max(self.centroids[i as usize]);
+        }
+        let leaf = |nodes: &mut Vec<BuildNode>| {
+            nodes.push(BuildNode {
+                min,
+                max,
+                kind: BuildKind::Leaf(first, count),
+            });
+            nodes.len() - 1
+        };
+        if count <= W {
+            return leaf(&mut self.nodes);
+        }
+        let left = match self.sah_split(first, count, min, max, cmin, cmax, depth) {
+            Some(left) => left,
+            None if count <= MAX_LEAF => return leaf(&mut self.nodes),
+            // Coincident centroids or a deep tree: halve.
+            None => {
+                let axis = (cmax - cmin).max_position();
+                let slice = &mut self.order[first..first + count];
+                let centroids = self.centroids;
+                slice.select_nth_unstable_by(count / 2, |&a, &b| {
+                    centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
+                });
+                count / 2
+            }
+        };
+        let l = self.build(first, left, depth + 1);
+        let r = self.build(first + left, count - left, depth + 1);
+        self.nodes.push(BuildNode {
+            min,
+            max,
+            kind: BuildKind::Inner(l, r),
+        });
+        self.nodes.len() - 1
+    }
+
+    /// Partitions by the cheapest binned SAH split over the three axes and returns the left
+    /// count, or `None` when a leaf is cheaper (and allowed) or nothing separates.
+    #[allow(clippy::too_many_arguments, reason = "the node's bounds, passed once")]
+    fn sah_split(
+        &mut self,
+        first: usize,
+        count: usize,
+        min: Vec3,
+        max: Vec3,
+        cmin: Vec3,
+        cmax: Vec3,
+        depth: usize,
+    ) -> Option<usize> {
+        if depth >= SAH_DEPTH {
+            return None;
+        }
+        let extent = cmax - cmin;
+        let mut best = (f32::MAX, 0usize, 0usize);
+        for axis in 0..3 {
+            if extent[axis] <= 1e-9 {
+                continue;
+            }
+            let scale = BINS as f32 / extent[axis];
+            let mut bin_count = [0usize; BINS];
+            let mut bin_bounds = [(Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)); BINS];
+            for &i in &self.order[first..first + count] {
+                let c = self.centroids[i as usize][axis];
+                let b = (((c - cmin[axis]) * scale) as usize).min(BINS - 1);
+                bin_count[b] += 1;
+                let (lo, hi) = self.bounds[i as usize];
+                bin_bounds[b].0 = bin_bounds[b].0.min(lo);
+                bin_bounds[b].1 = bin_bounds[b].1.max(hi);
+            }
+            // Right-to-left sweep of the right side's cost, then left-to-right.
+            let mut right_cost = [0.0f32; BINS];
+            let (mut rmin, mut rmax, mut rc) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0);
+            for b in (1..BINS).rev() {
+                rmin = rmin.min(bin_bounds[b].0);
+                rmax = rmax.max(bin_bounds[b].1);
+                rc += bin_count[b];
+                right_cost[b] = if rc == 0 {
+                    f32::MAX
+                } else {
+                    packets_of(rc) * surface_area(rmin, rmax)
+                };
+            }
+            let (mut lmin, mut lmax, mut lc) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0);
+            for split in 1..BINS {
+                lmin = lmin.min(bin_bounds[split - 1].0);
+                lmax = lmax.max(bin_bounds[split - 1].1);
+                lc += bin_count[split - 1];
+                if lc == 0 || lc == count {
+                    continue;
+                }
+                let cost = packets_of(lc) * surface_area(lmin, lmax) + right_cost[split];
+                if cost < best.0 {
+                    best = (cost, axis, split);
+                }
+            }
+        }
+        if best.2 == 0 {
+            return None;
+        }
+        let area = surface_area(min, max).max(f32::MIN_POSITIVE);
+        let split_cost = TRAVERSAL_COST + best.0 / area;
+        if count <= MAX_LEAF && packets_of(count) <= split_cost {
+            return None;
+        }
+        let (axis, split) = (best.1, best.2);
+        let scale = BINS as f32 / extent[axis];
+        let slice = &mut self.order[first..first + count];
+        let mut left = 0;
+        for k in 0..slice.len() {
+            let c = self.centroids[slice[k] as usize][axis];
+            if ((((c - cmin[axis]) * scale) as usize).min(BINS - 1)) < split {
+                slice.swap(k, left);
+                left += 1;
+            }
+        }
+        Some(left)
+    }
+}
+
+impl Bvh {
+    /// Builds the hierarchy over `triangles` (three vertices each, world frame).
+    pub fn build(triangles: &[[Vec3; 3]]) -> Self {
+        let centroids: Vec<Vec3> = triangles
+            .iter()
+            .map(|t| (t[0] + t[1] + t[2]) / 3.0)
+            .collect();
+        let bounds: Vec<(Vec3, Vec3)> = triangles
+            .iter()
+            .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+            .collect();
+        let mut bvh = Self {
+            nodes: Vec::new(),
+            #[cfg(target_arch = "x86_64")]
+            avx: V3::try_new(),
+            packets: Vec::new(),
+            order: Vec::new(),
+            triangles: triangles.len(),
+            leaves: 0,
+        };
+        if triangles.is_empty() {
+            return bvh;
+        }
+        let mut builder = Builder {
+            bounds: &bounds,
+            centroids: &centroids,
+            order: (0..triangles.len() as u32).collect(),
+            nodes: Vec::new(),
+        };
+        let root = builder.build(0, triangles.len(), 0);
+        bvh.nodes.push(Node::EMPTY);
+        bvh.fill(0, &[root], &builder, triangles);
+        bvh
+    }
+
+    /// Fills node `index` with `children` of the build tree, opening the largest inner
+    /// children until all eight slots are used.
+    fn fill(&mut self, index: usize, children: &[usize], build: &Builder, triangles: &[[Vec3; 3]]) {
+        let mut slots: Vec<usize> = children.to_vec();
+        while slots.len() < NODE_W {
+            let widest = slots
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| matches!(build.nodes[**n].kind, BuildKind::Inner(..)))
+                .max_by(|a, b| {
+                    let area = |n: usize| surface_area(build.nodes[n].min, build.nodes[n].max);
+                    area(*a.1).total_cmp(&area(*b.1))
+                })
+                .map(|(k, _)| k);
+            let Some(k) = widest else { break };
+            let BuildKind::Inner(l, r) = build.nodes[slots[k]].kind else {
+                break;
+            };
+            slots[k] = l;
+            slots.push(r);
+        }
+        for (lane, &n) in slots.iter().enumerate() {
+            let node = &build.nodes[n];
+            for axis in 0..3 {
+                let bounds = &mut self.nodes[index].bounds;
+                bounds[0][axis][lane] = node.min[axis];
+                bounds[1][axis][lane] = node.max[axis];
+            }
+            self.nodes[index].child[lane] = match node.kind {
+                BuildKind::Leaf(first, count) => {
+                    self.leaves += 1;
+                    let start = self.packets.len() as u32;
+                    for chunk in build.order[first..first + count].chunks(W) {
+                        let mut packet = Tri4::default();
+                        for (j, &i) in chunk.iter().enumerate() {
+                            let t = &triangles[i as usize];
+                            let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+                            for axis in 0..3 {
+                                set_lane(&mut packet.v0[axis], j, t[0][axis]);
+                                set_lane(&mut packet.e1[axis], j, e1[axis]);
+                                set_lane(&mut packet.e2[axis], j, e2[axis]);
+                            }
+                        }
+                        self.packets.push(packet);
+                        self.order.extend(chunk);
+                        self.order
+                            .extend(std::iter::repeat_n(EMPTY, W - chunk.len()));
+                    }
+                    LEAF | (start << PACKET_BITS) | count.div_ceil(W) as u32
+                }
+                BuildKind::Inner(l, r) => {
+                    let child = self.nodes.len();
+                    self.nodes.push(Node::EMPTY);
+                    self.fill(child, &[l, r], build, triangles);
+                    child as u32
+                }
+            };
+        }
+    }
+}
