@@ -1,4 +1,5 @@
-//! Named configurations of the Fetch robot (joint name, rad or m).
+//! The Fetch robot's facts in one place: its joint, link and frame names, its named
+//! configurations (joint name, rad or m) and the constants read off its description.
 
 /// Arm folded beside the torso, clear of a table in front: the start of every scene.
 pub const TUCK: [(&str, f64); 6] = [
@@ -28,15 +29,42 @@ pub const IDLE_IN_TABLE_TASKS: [&str; 5] = [
     "r_wheel_joint",
     "l_wheel_joint",
     "head_pan_joint",
-    "head_tilt_joint",
+    HEAD_TILT_JOINT,
     "bellows_joint",
 ];
+
+/// The torso lift and the seven arm joints, base to wrist: what the arm's IK controls.
+pub const ARM_JOINTS: [&str; 8] = [
+    "torso_lift_joint",
+    SHOULDER_PAN_JOINT,
+    "shoulder_lift_joint",
+    "upperarm_roll_joint",
+    "elbow_flex_joint",
+    "forearm_roll_joint",
+    "wrist_flex_joint",
+    "wrist_roll_joint",
+];
+
+/// The arm's first joint, which swings it about the torso.
+pub const SHOULDER_PAN_JOINT: &str = "shoulder_pan_joint";
+
+/// The joint that tilts the head (and its camera) down.
+pub const HEAD_TILT_JOINT: &str = "head_tilt_joint";
+
+/// Head tilt that points the head camera at the table in front of the robot, rad.
+pub const TABLE_VIEW_HEAD_TILT_RAD: f64 = 0.62;
+
+/// The head camera's optical frame (z forward, x right, y down), in which images are taken.
+pub const HEAD_CAMERA_FRAME: &str = "head_camera_rgb_optical_frame";
 
 /// The link the grasp frame is attached to.
 pub const GRIPPER_LINK: &str = "gripper_link";
 
 /// The finger joints, right (towards the gripper's +y) then left.
 pub const FINGER_JOINTS: [&str; 2] = ["r_gripper_finger_joint", "l_gripper_finger_joint"];
+
+/// The finger links, in the order of [`FINGER_JOINTS`].
+pub const FINGER_LINKS: [&str; 2] = ["r_gripper_finger_link", "l_gripper_finger_link"];
 
 /// How far each finger's inner face sits beyond its joint position from the gripper's
 /// centre plane, m: the joint origin is 15.4 mm off centre and the 14 mm pad is centred

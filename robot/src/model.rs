@@ -134,13 +134,185 @@ fn all_finite(values: &[f64]) -> bool {
     values.iter().all(|v| v.is_finite())
 }
 
+/// The error of a URDF from `origin` that does not describe a robot.
+fn invalid(origin: &str, message: String) -> RobotError {
+    RobotError::Invalid {
+        origin: origin.to_owned(),
+        message,
+    }
+}
+
+/// A link of a URDF from `origin`, its inertial checked; its parent joint is set later.
+fn link_from_urdf(link: &urdf_rs::Link, origin: &str) -> Result<Link, RobotError> {
+    let invalid = |message: String| invalid(origin, message);
+    let inertial = &link.inertial;
+    let it = &inertial.inertia;
+    let numbers = [
+        inertial.mass.value,
+        it.ixx,
+        it.ixy,
+        it.ixz,
+        it.iyy,
+        it.iyz,
+        it.izz,
+    ];
+    if !all_finite(&numbers)
+        || !all_finite(&inertial.origin.xyz.0)
+        || !all_finite(&inertial.origin.rpy.0)
+    {
+        return Err(invalid(format!(
+            "link `{}`: inertial holds a value that is not a finite number",
+            link.name
+        )));
+    }
+    if inertial.mass.value < 0.0 {
+        return Err(invalid(format!(
+            "link `{}`: negative mass {}",
+            link.name, inertial.mass.value
+        )));
+    }
+    Ok(Link {
+        name: link.name.clone(),
+        mass: inertial.mass.value,
+        link_from_inertial: pose(&inertial.origin),
+        inertia: Matrix3::new(
+            it.ixx, it.ixy, it.ixz, it.ixy, it.iyy, it.iyz, it.ixz, it.iyz, it.izz,
+        ),
+        parent_joint: None,
+    })
+}
+
+/// A joint of a URDF from `origin` between links `parent` and `child`, its numbers, axis and
+/// limits checked; its configuration coordinate is set later.
+fn joint_from_urdf(
+    j: &urdf_rs::Joint,
+    parent: usize,
+    child: usize,
+    origin: &str,
+) -> Result<Joint, RobotError> {
+    let invalid = |message: String| invalid(origin, message);
+    let kind = match &j.joint_type {
+        urdf_rs::JointType::Fixed => JointKind::Fixed,
+        urdf_rs::JointType::Revolute => JointKind::Revolute,
+        urdf_rs::JointType::Continuous => JointKind::Continuous,
+        urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+        other => {
+            return Err(invalid(format!(
+                "joint `{}`: type {other:?} is not supported (fixed, revolute, continuous, prismatic are)",
+                j.name
+            )));
+        }
+    };
+    let numbers = [
+        j.limit.lower,
+        j.limit.upper,
+        j.limit.effort,
+        j.limit.velocity,
+    ];
+    if !all_finite(&numbers)
+        || !all_finite(&j.origin.xyz.0)
+        || !all_finite(&j.origin.rpy.0)
+        || !all_finite(&j.axis.xyz.0)
+    {
+        return Err(invalid(format!(
+            "joint `{}`: origin, axis or limit holds a value that is not a finite number",
+            j.name
+        )));
+    }
+    let axis = Unit::try_new(Vector3::from(j.axis.xyz.0), 1e-12);
+    let axis = match (axis, kind.is_movable()) {
+        (Some(axis), _) => axis,
+        (None, false) => Vector3::x_axis(),
+        (None, true) => {
+            return Err(invalid(format!("joint `{}`: axis is zero", j.name)));
+        }
+    };
+    let (lower, upper) = match kind {
+        JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+        JointKind::Fixed => (0.0, 0.0),
+        JointKind::Revolute | JointKind::Prismatic => {
+            if j.limit.lower > j.limit.upper {
+                return Err(invalid(format!(
+                    "joint `{}`: lower limit {} is above upper limit {}",
+                    j.name, j.limit.lower, j.limit.upper
+                )));
+            }
+            (j.limit.lower, j.limit.upper)
+        }
+    };
+    Ok(Joint {
+        name: j.name.clone(),
+        kind,
+        parent,
+        child,
+        parent_from_joint: pose(&j.origin),
+        axis,
+        lower,
+        upper,
+        effort: j.limit.effort,
+        velocity: j.limit.velocity,
+        damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
+        dof: None,
+    })
+}
+
+/// The one link that is no joint's child.
+fn root_link(links: &[Link], origin: &str) -> Result<usize, RobotError> {
+    let roots: Vec<usize> = (0..links.len())
+        .filter(|&l| links[l].parent_joint.is_none())
+        .collect();
+    match roots.as_slice() {
+        [root] => Ok(*root),
+        [] => Err(invalid(
+            origin,
+            "the joints form a cycle: no root link".into(),
+        )),
+        many => {
+            let names: Vec<&str> = many.iter().map(|&l| links[l].name.as_str()).collect();
+            Err(invalid(
+                origin,
+                format!(
+                    "the links form {} separate trees (roots: {})",
+                    many.len(),
+                    names.join(", ")
+                ),
+            ))
+        }
+    }
+}
+
+/// The joints breadth-first from `root`: parents are placed before their children.
+fn topological_order(
+    links: &[Link],
+    joints: &[Joint],
+    root: usize,
+    origin: &str,
+) -> Result<Vec<usize>, RobotError> {
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
+    for (i, j) in joints.iter().enumerate() {
+        children[j.parent].push(i);
+    }
+    let mut order = Vec::with_capacity(joints.len());
+    let mut frontier = vec![root];
+    while let Some(link) = frontier.pop() {
+        for &j in &children[link] {
+            order.push(j);
+            frontier.push(joints[j].child);
+        }
+    }
+    if order.len() != joints.len() {
+        return Err(invalid(
+            origin,
+            "some links are not reachable from the root (the joints form a cycle)".into(),
+        ));
+    }
+    Ok(order)
+}
+
 impl RobotModel {
     /// Builds the model from a parsed URDF; `origin` names the source in error messages.
     pub fn from_urdf(robot: &urdf_rs::Robot, origin: &str) -> Result<Self, RobotError> {
-        let invalid = |message: String| RobotError::Invalid {
-            origin: origin.to_owned(),
-            message,
-        };
+        let invalid = |message: String| invalid(origin, message);
         if robot.links.is_empty() {
             return Err(invalid("the robot has no links".into()));
         }
@@ -150,41 +322,7 @@ impl RobotModel {
             if link_index.insert(link.name.clone(), i).is_some() {
                 return Err(invalid(format!("link `{}` is defined twice", link.name)));
             }
-            let inertial = &link.inertial;
-            let it = &inertial.inertia;
-            let numbers = [
-                inertial.mass.value,
-                it.ixx,
-                it.ixy,
-                it.ixz,
-                it.iyy,
-                it.iyz,
-                it.izz,
-            ];
-            if !all_finite(&numbers)
-                || !all_finite(&inertial.origin.xyz.0)
-                || !all_finite(&inertial.origin.rpy.0)
-            {
-                return Err(invalid(format!(
-                    "link `{}`: inertial holds a value that is not a finite number",
-                    link.name
-                )));
-            }
-            if inertial.mass.value < 0.0 {
-                return Err(invalid(format!(
-                    "link `{}`: negative mass {}",
-                    link.name, inertial.mass.value
-                )));
-            }
-            links.push(Link {
-                name: link.name.clone(),
-                mass: inertial.mass.value,
-                link_from_inertial: pose(&inertial.origin),
-                inertia: Matrix3::new(
-                    it.ixx, it.ixy, it.ixz, it.ixy, it.iyy, it.iyz, it.ixz, it.iyz, it.izz,
-                ),
-                parent_joint: None,
-            });
+            links.push(link_from_urdf(link, origin)?);
         }
 
         let mut joint_index = HashMap::new();
@@ -202,57 +340,11 @@ impl RobotModel {
                     ))
                 })
             };
-            let parent = find(&j.parent.link, "parent")?;
-            let child = find(&j.child.link, "child")?;
-            let kind = match &j.joint_type {
-                urdf_rs::JointType::Fixed => JointKind::Fixed,
-                urdf_rs::JointType::Revolute => JointKind::Revolute,
-                urdf_rs::JointType::Continuous => JointKind::Continuous,
-                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                other => {
-                    return Err(invalid(format!(
-                        "joint `{}`: type {other:?} is not supported (fixed, revolute, continuous, prismatic are)",
-                        j.name
-                    )));
-                }
-            };
-            let numbers = [
-                j.limit.lower,
-                j.limit.upper,
-                j.limit.effort,
-                j.limit.velocity,
-            ];
-            if !all_finite(&numbers)
-                || !all_finite(&j.origin.xyz.0)
-                || !all_finite(&j.origin.rpy.0)
-                || !all_finite(&j.axis.xyz.0)
-            {
-                return Err(invalid(format!(
-                    "joint `{}`: origin, axis or limit holds a value that is not a finite number",
-                    j.name
-                )));
-            }
-            let axis = Unit::try_new(Vector3::from(j.axis.xyz.0), 1e-12);
-            let axis = match (axis, kind.is_movable()) {
-                (Some(axis), _) => axis,
-                (None, false) => Vector3::x_axis(),
-                (None, true) => {
-                    return Err(invalid(format!("joint `{}`: axis is zero", j.name)));
-                }
-            };
-            let (lower, upper) = match kind {
-                JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
-                JointKind::Fixed => (0.0, 0.0),
-                JointKind::Revolute | JointKind::Prismatic => {
-                    if j.limit.lower > j.limit.upper {
-                        return Err(invalid(format!(
-                            "joint `{}`: lower limit {} is above upper limit {}",
-                            j.name, j.limit.lower, j.limit.upper
-                        )));
-                    }
-                    (j.limit.lower, j.limit.upper)
-                }
-            };
+            let (parent, child) = (
+                find(&j.parent.link, "parent")?,
+                find(&j.child.link, "child")?,
+            );
+            let mut joint = joint_from_urdf(j, parent, child, origin)?;
             if links[child].parent_joint.is_some() {
                 return Err(invalid(format!(
                     "link `{}` is the child of more than one joint",
@@ -260,61 +352,15 @@ impl RobotModel {
                 )));
             }
             links[child].parent_joint = Some(i);
-            let dof = kind.is_movable().then(|| {
+            joint.dof = joint.kind.is_movable().then(|| {
                 movable.push(i);
                 movable.len() - 1
             });
-            joints.push(Joint {
-                name: j.name.clone(),
-                kind,
-                parent,
-                child,
-                parent_from_joint: pose(&j.origin),
-                axis,
-                lower,
-                upper,
-                effort: j.limit.effort,
-                velocity: j.limit.velocity,
-                damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
-                dof,
-            });
+            joints.push(joint);
         }
 
-        let roots: Vec<usize> = (0..links.len())
-            .filter(|&l| links[l].parent_joint.is_none())
-            .collect();
-        let root = match roots.as_slice() {
-            [root] => *root,
-            [] => return Err(invalid("the joints form a cycle: no root link".into())),
-            many => {
-                let names: Vec<&str> = many.iter().map(|&l| links[l].name.as_str()).collect();
-                return Err(invalid(format!(
-                    "the links form {} separate trees (roots: {})",
-                    many.len(),
-                    names.join(", ")
-                )));
-            }
-        };
-
-        // Breadth-first from the root: parents are placed before their children.
-        let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
-        for (i, j) in joints.iter().enumerate() {
-            children[j.parent].push(i);
-        }
-        let mut topological_order = Vec::with_capacity(joints.len());
-        let mut frontier = vec![root];
-        while let Some(link) = frontier.pop() {
-            for &j in &children[link] {
-                topological_order.push(j);
-                frontier.push(joints[j].child);
-            }
-        }
-        if topological_order.len() != joints.len() {
-            return Err(invalid(
-                "some links are not reachable from the root (the joints form a cycle)".into(),
-            ));
-        }
-
+        let root = root_link(&links, origin)?;
+        let topological_order = topological_order(&links, &joints, root, origin)?;
         // Subtrees, leaves first: a link's subtree is itself plus its children's subtrees.
         let mut subtrees: Vec<Vec<usize>> = (0..links.len()).map(|l| vec![l]).collect();
         for &j in topological_order.iter().rev() {

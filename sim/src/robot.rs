@@ -152,33 +152,7 @@ impl SimRobot {
         // Mesh filenames are already absolute paths.
         let mut urdf = UrdfRobot::from_robot(&robot, options, Path::new("/"));
         let mut warnings = warnings;
-        // A mesh that exists but does not load yields no collider in rapier3d-urdf: replace
-        // each such hole with a box of the link's inertia, and say so.
-        for link in &mut urdf.links {
-            let source = &robot.links[link.urdf_link_index];
-            let missing = source.collision.len().saturating_sub(link.colliders.len());
-            if missing > 0 {
-                let half =
-                    clearbench_robot::inertia_box_size(&source.inertial).map(|s| (s / 2.0) as Real);
-                let o = &source.inertial.origin;
-                let centre = nalgebra::Isometry3::from_parts(
-                    nalgebra::Translation3::new(o.xyz.0[0], o.xyz.0[1], o.xyz.0[2]),
-                    nalgebra::UnitQuaternion::from_euler_angles(o.rpy.0[0], o.rpy.0[1], o.rpy.0[2]),
-                );
-                warnings.push(format!(
-                    "link `{}`: {missing} collision mesh(es) could not be loaded; using a box of the link's inertia",
-                    source.name
-                ));
-                link.colliders.push(rapier3d_urdf::UrdfCollider {
-                    collider: ColliderBuilder::cuboid(half[0], half[1], half[2])
-                        .position(pose_from_isometry(&centre))
-                        .density(0.0)
-                        .friction(1.0)
-                        .build(),
-                    visual: None,
-                });
-            }
-        }
+        fill_missing_colliders(&mut urdf, &robot, &mut warnings);
         // Links and joints of the (possibly simplified) description, by the model's ids.
         let body_links: Vec<usize> = urdf
             .links
@@ -206,43 +180,12 @@ impl SimRobot {
                 *body.activation_mut() = RigidBodyActivation::cannot_sleep();
             }
         }
-        let mut dofs = Vec::with_capacity(model.n_dof());
-        for (dof, joint) in model.movable_joints().enumerate() {
-            let handle = if locked.iter().any(|(name, _)| *name == joint.name) {
-                None
-            } else {
-                Some(
-                    joint_names
-                        .iter()
-                        .position(|&j| j == joint.name)
-                        .and_then(|k| handles.joints[k].joint)
-                        .ok_or_else(|| SimError::UnknownBody {
-                            name: format!("multibody joint for `{}`", joint.name),
-                            valid: Vec::new(),
-                        })?,
-                )
-            };
-            let prismatic = joint.kind == JointKind::Prismatic;
-            let saturation = if prismatic {
-                gains.prismatic_saturation_m
-            } else {
-                gains.revolute_saturation_rad
-            };
-            dofs.push(DofLink {
-                handle,
-                locked_at: q0[dof],
-                axis: if prismatic {
-                    JointAxis::LinX
-                } else {
-                    JointAxis::AngX
-                },
-                coordinate: if prismatic { 0 } else { 3 },
-                stiffness: joint.effort / saturation,
-                damping: gains.damping_fraction * joint.effort / joint.velocity.max(1e-6)
-                    + joint.damping,
-                max_effort: joint.effort,
-            });
-        }
+        let dofs = dof_links(&model, q0, gains, &locked, |name| {
+            joint_names
+                .iter()
+                .position(|&j| j == name)
+                .and_then(|k| handles.joints[k].joint)
+        })?;
         let mut robot = Self {
             warnings,
             scratch: KinematicsData::new(&model),
@@ -454,4 +397,81 @@ impl SimRobot {
             .and_then(|h| bodies.get(h))
             .map_or(0, |b| b.colliders().len()))
     }
+}
+
+/// A mesh that exists but does not load yields no collider in rapier3d-urdf: replaces each
+/// such hole with a box of the link's inertia, and says so in `warnings`.
+fn fill_missing_colliders(
+    urdf: &mut UrdfRobot,
+    robot: &urdf_rs::Robot,
+    warnings: &mut Vec<String>,
+) {
+    for link in &mut urdf.links {
+        let source = &robot.links[link.urdf_link_index];
+        let missing = source.collision.len().saturating_sub(link.colliders.len());
+        if missing > 0 {
+            let half =
+                clearbench_robot::inertia_box_size(&source.inertial).map(|s| (s / 2.0) as Real);
+            let o = &source.inertial.origin;
+            let centre = nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(o.xyz.0[0], o.xyz.0[1], o.xyz.0[2]),
+                nalgebra::UnitQuaternion::from_euler_angles(o.rpy.0[0], o.rpy.0[1], o.rpy.0[2]),
+            );
+            warnings.push(format!(
+                "link `{}`: {missing} collision mesh(es) could not be loaded; using a box of the link's inertia",
+                source.name
+            ));
+            link.colliders.push(rapier3d_urdf::UrdfCollider {
+                collider: ColliderBuilder::cuboid(half[0], half[1], half[2])
+                    .position(pose_from_isometry(&centre))
+                    .density(0.0)
+                    .friction(1.0)
+                    .build(),
+                visual: None,
+            });
+        }
+    }
+}
+
+/// The simulated joint of each configuration coordinate: its multibody joint (`joint_of` by
+/// name; none where `locked`), its axis and its motor's gains.
+fn dof_links(
+    model: &RobotModel,
+    q0: &DVector<f64>,
+    gains: &MotorGains,
+    locked: &[(String, f64)],
+    joint_of: impl Fn(&str) -> Option<MultibodyJointHandle>,
+) -> Result<Vec<DofLink>, SimError> {
+    let mut dofs = Vec::with_capacity(model.n_dof());
+    for (dof, joint) in model.movable_joints().enumerate() {
+        let handle = if locked.iter().any(|(name, _)| *name == joint.name) {
+            None
+        } else {
+            Some(joint_of(&joint.name).ok_or_else(|| SimError::UnknownBody {
+                name: format!("multibody joint for `{}`", joint.name),
+                valid: Vec::new(),
+            })?)
+        };
+        let prismatic = joint.kind == JointKind::Prismatic;
+        let saturation = if prismatic {
+            gains.prismatic_saturation_m
+        } else {
+            gains.revolute_saturation_rad
+        };
+        dofs.push(DofLink {
+            handle,
+            locked_at: q0[dof],
+            axis: if prismatic {
+                JointAxis::LinX
+            } else {
+                JointAxis::AngX
+            },
+            coordinate: if prismatic { 0 } else { 3 },
+            stiffness: joint.effort / saturation,
+            damping: gains.damping_fraction * joint.effort / joint.velocity.max(1e-6)
+                + joint.damping,
+            max_effort: joint.effort,
+        });
+    }
+    Ok(dofs)
 }

@@ -31,19 +31,7 @@ impl Controlled {
 
     /// The Fetch's torso lift and its seven arm joints.
     pub fn fetch_arm(model: &RobotModel) -> Result<Self, RobotError> {
-        Self::new(
-            model,
-            &[
-                "torso_lift_joint",
-                "shoulder_pan_joint",
-                "shoulder_lift_joint",
-                "upperarm_roll_joint",
-                "elbow_flex_joint",
-                "forearm_roll_joint",
-                "wrist_flex_joint",
-                "wrist_roll_joint",
-            ],
-        )
+        Self::new(model, &crate::fetch::ARM_JOINTS)
     }
 
     /// Configuration indices of the controlled joints.
@@ -159,45 +147,7 @@ impl IkSolver {
             hessian += objective.hessian;
             linear += objective.linear;
         }
-        // Constraints: the stacked limit rows. Rows on a single joint (`±Δq_k ≤ h`, what the
-        // configuration and velocity limits give) are merged into one bound per joint and
-        // side, which halves the rows clarabel sees; other rows are kept as they are.
-        let mut upper = vec![f64::INFINITY; n];
-        let mut lower = vec![f64::INFINITY; n];
-        let mut general: Vec<(Vec<f64>, f64)> = Vec::new();
-        for block in limits
-            .iter()
-            .filter_map(|l| l.qp_inequalities(model, q, controlled, dt_secs))
-        {
-            for r in 0..block.h.len() {
-                let row = block.g.row(r);
-                // The joint of a single-joint row, without allocating per row and tick.
-                let mut nonzero = (0..n).filter(|&c| row[c] != 0.0);
-                match (nonzero.next(), nonzero.next()) {
-                    (Some(k), None) if row[k] > 0.0 => upper[k] = upper[k].min(block.h[r] / row[k]),
-                    (Some(k), None) => lower[k] = lower[k].min(block.h[r] / -row[k]),
-                    _ => general.push((row.iter().copied().collect(), block.h[r])),
-                }
-            }
-        }
-        let bounded: Vec<(usize, f64, f64)> = (0..n)
-            .flat_map(|k| [(k, 1.0, upper[k]), (k, -1.0, lower[k])])
-            .filter(|(_, _, h)| h.is_finite())
-            .collect();
-        let m = bounded.len() + general.len();
-        let mut g = DMatrix::<f64>::zeros(m, n);
-        let mut h = DVector::<f64>::zeros(m);
-        for (r, (k, sign, bound)) in bounded.iter().enumerate() {
-            g[(r, *k)] = *sign;
-            h[r] = *bound;
-        }
-        for (r, (row, bound)) in general.iter().enumerate() {
-            let r = r + bounded.len();
-            for (c, v) in row.iter().enumerate() {
-                g[(r, c)] = *v;
-            }
-            h[r] = *bound;
-        }
+        let Bounds { upper, lower, g, h } = stacked_limits(model, q, controlled, limits, dt_secs);
         if !hessian
             .iter()
             .chain(linear.iter())
@@ -210,8 +160,38 @@ impl IkSolver {
             });
         }
 
-        let p = upper_triangular_csc(&hessian);
-        let a = sparse_csc(&g);
+        let solver = self.solver_for(&hessian, &linear, &g, &h)?;
+        // Interior-point solutions meet the bounds only to the solver's tolerance; clamp the
+        // per-joint bounds so that position and velocity limits hold exactly.
+        let dq = DVector::from_iterator(
+            n,
+            solver
+                .solution
+                .x
+                .iter()
+                .enumerate()
+                .map(|(k, &x)| x.min(upper[k]).max(-lower[k])),
+        );
+        if !dq.iter().all(|v| v.is_finite()) {
+            return Err(RobotError::IkFailed {
+                status: "non-finite solution".into(),
+            });
+        }
+        Ok(dq / dt_secs)
+    }
+
+    /// The solver of the QP `min ½ xᵀPx + linearᵀx  s.t.  g x ≤ h`, solved: the cached one with
+    /// new data where the sparsity pattern is the same as the last tick's, else a new one.
+    fn solver_for(
+        &mut self,
+        hessian: &DMatrix<f64>,
+        linear: &DVector<f64>,
+        g: &DMatrix<f64>,
+        h: &DVector<f64>,
+    ) -> Result<&DefaultSolver<f64>, RobotError> {
+        let (n, m) = (hessian.ncols(), g.nrows());
+        let p = upper_triangular_csc(hessian);
+        let a = sparse_csc(g);
         let cones = [SupportedConeT::NonnegativeConeT(m)];
         let pattern = (n, a.colptr.clone(), a.rowval.clone());
         let reuse = matches!(&self.cached, Some((cached, _)) if *cached == pattern);
@@ -245,24 +225,67 @@ impl IkSolver {
                 status: format!("{status:?}"),
             });
         }
-        // Interior-point solutions meet the bounds only to the solver's tolerance; clamp the
-        // per-joint bounds so that position and velocity limits hold exactly.
-        let dq = DVector::from_iterator(
-            n,
-            solver
-                .solution
-                .x
-                .iter()
-                .enumerate()
-                .map(|(k, &x)| x.min(upper[k]).max(-lower[k])),
-        );
-        if !dq.iter().all(|v| v.is_finite()) {
-            return Err(RobotError::IkFailed {
-                status: "non-finite solution".into(),
-            });
-        }
-        Ok(dq / dt_secs)
+        Ok(solver)
     }
+}
+
+/// The stacked limit rows of one tick: per-joint bounds `-lower ≤ Δq ≤ upper` (infinite where
+/// none) and, as `g Δq ≤ h`, those bounds' finite sides followed by the other rows.
+struct Bounds {
+    upper: Vec<f64>,
+    lower: Vec<f64>,
+    g: DMatrix<f64>,
+    h: DVector<f64>,
+}
+
+/// The limits' rows at `q` over one tick of `dt_secs`. Rows on a single joint (`±Δq_k ≤ h`,
+/// what the configuration and velocity limits give) are merged into one bound per joint and
+/// side, which halves the rows clarabel sees; other rows are kept as they are.
+fn stacked_limits(
+    model: &RobotModel,
+    q: &DVector<f64>,
+    controlled: &Controlled,
+    limits: &[&dyn Limit],
+    dt_secs: f64,
+) -> Bounds {
+    let n = controlled.len();
+    let mut upper = vec![f64::INFINITY; n];
+    let mut lower = vec![f64::INFINITY; n];
+    let mut general: Vec<(Vec<f64>, f64)> = Vec::new();
+    for block in limits
+        .iter()
+        .filter_map(|l| l.qp_inequalities(model, q, controlled, dt_secs))
+    {
+        for r in 0..block.h.len() {
+            let row = block.g.row(r);
+            // The joint of a single-joint row, without allocating per row and tick.
+            let mut nonzero = (0..n).filter(|&c| row[c] != 0.0);
+            match (nonzero.next(), nonzero.next()) {
+                (Some(k), None) if row[k] > 0.0 => upper[k] = upper[k].min(block.h[r] / row[k]),
+                (Some(k), None) => lower[k] = lower[k].min(block.h[r] / -row[k]),
+                _ => general.push((row.iter().copied().collect(), block.h[r])),
+            }
+        }
+    }
+    let bounded: Vec<(usize, f64, f64)> = (0..n)
+        .flat_map(|k| [(k, 1.0, upper[k]), (k, -1.0, lower[k])])
+        .filter(|(_, _, h)| h.is_finite())
+        .collect();
+    let m = bounded.len() + general.len();
+    let mut g = DMatrix::<f64>::zeros(m, n);
+    let mut h = DVector::<f64>::zeros(m);
+    for (r, (k, sign, bound)) in bounded.iter().enumerate() {
+        g[(r, *k)] = *sign;
+        h[r] = *bound;
+    }
+    for (r, (row, bound)) in general.iter().enumerate() {
+        let r = r + bounded.len();
+        for (c, v) in row.iter().enumerate() {
+            g[(r, c)] = *v;
+        }
+        h[r] = *bound;
+    }
+    Bounds { upper, lower, g, h }
 }
 
 /// The full upper triangle of a symmetric matrix in compressed sparse columns, zeros kept so
