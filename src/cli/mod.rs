@@ -175,7 +175,7 @@ impl From<ProfileArg> for DepthProfile {
 fn create_parent_dir(file: &Path) -> Result<(), TaskError> {
     match file.parent().filter(|d| !d.as_os_str().is_empty()) {
         Some(dir) => std::fs::create_dir_all(dir)
-            .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", dir.display()))),
+            .map_err(|e| TaskError::Output(format!("cannot write {}: {e}", dir.display()))),
         None => Ok(()),
     }
 }

@@ -107,9 +107,9 @@ pub fn chart_data(inputs: &[PathBuf]) -> Result<ChartData, TaskError> {
             input.clone()
         };
         let text = std::fs::read_to_string(&path)
-            .map_err(|e| TaskError::Usage(format!("cannot read {}: {e}", path.display())))?;
+            .map_err(|e| TaskError::Input(format!("cannot read {}: {e}", path.display())))?;
         let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-            TaskError::Usage(format!("{}: not a results file: {e}", path.display()))
+            TaskError::Input(format!("{}: not a results file: {e}", path.display()))
         })?;
         let this = if doc["task"] == "pour" {
             "pour"
@@ -127,7 +127,7 @@ pub fn chart_data(inputs: &[PathBuf]) -> Result<ChartData, TaskError> {
         stage = Some(this.to_owned());
         let list: Vec<EpisodeResult> =
             serde_json::from_value(doc["episodes"].clone()).map_err(|e| {
-                TaskError::Usage(format!("{}: episodes unreadable: {e}", path.display()))
+                TaskError::Input(format!("{}: episodes unreadable: {e}", path.display()))
             })?;
         episodes.extend(list);
     }

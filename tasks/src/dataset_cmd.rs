@@ -179,8 +179,12 @@ pub fn frame_to_image(frame: &Frame, index: usize, seed: u64) -> RgbdImage {
     }
 }
 
-fn usage(path: &Path, e: impl std::fmt::Display) -> TaskError {
-    TaskError::Usage(format!("{}: {e}", path.display()))
+fn output_error(path: &Path, e: impl std::fmt::Display) -> TaskError {
+    TaskError::Output(format!("{}: {e}", path.display()))
+}
+
+fn input_error(path: &Path, e: impl std::fmt::Display) -> TaskError {
+    TaskError::Input(format!("{}: {e}", path.display()))
 }
 
 /// Renders the dataset into `options.out`, skipping images already complete there (so an
@@ -200,7 +204,7 @@ pub fn generate_dataset(options: &DatasetOptions) -> Result<DatasetReport, TaskE
         debug_assert_eq!(CATEGORY_NAMES[category.id() as usize - 1], category.name());
     }
     let out = &options.out;
-    fs::create_dir_all(out.join("images")).map_err(|e| usage(out, e))?;
+    fs::create_dir_all(out.join("images")).map_err(|e| output_error(out, e))?;
     let split = match options.split {
         Split::Train => "train",
         Split::Test => "test",
@@ -219,11 +223,11 @@ pub fn generate_dataset(options: &DatasetOptions) -> Result<DatasetReport, TaskE
         categories: CATEGORY_NAMES.iter().map(|s| (*s).to_owned()).collect(),
     };
     if out.join("dataset.json").exists() {
-        let previous = DatasetInfo::read(out).map_err(|e| TaskError::Usage(e.to_string()))?;
+        let previous = DatasetInfo::read(out).map_err(|e| TaskError::Input(e.to_string()))?;
         if (&previous.split, previous.seed, &previous.profile)
             != (&info.split, info.seed, &info.profile)
         {
-            return Err(TaskError::Usage(format!(
+            return Err(TaskError::Input(format!(
                 "{}: holds another dataset (split {}, seed {}, profile {}); use another --out",
                 out.display(),
                 previous.split,
@@ -233,10 +237,10 @@ pub fn generate_dataset(options: &DatasetOptions) -> Result<DatasetReport, TaskE
         }
     }
     let info_path = out.join("dataset.json");
-    let text = serde_json::to_string_pretty(&info).map_err(|e| usage(&info_path, e))?;
+    let text = serde_json::to_string_pretty(&info).map_err(|e| output_error(&info_path, e))?;
     let tmp = out.join(".dataset.json.part");
-    fs::write(&tmp, text).map_err(|e| usage(&tmp, e))?;
-    fs::rename(&tmp, &info_path).map_err(|e| usage(&info_path, e))?;
+    fs::write(&tmp, text).map_err(|e| output_error(&tmp, e))?;
+    fs::rename(&tmp, &info_path).map_err(|e| output_error(&info_path, e))?;
 
     let todo: Vec<usize> = (0..options.images)
         .filter(|&k| !RgbdImage::is_complete(&DatasetInfo::image_dir(out, k)))
@@ -263,7 +267,7 @@ pub fn generate_dataset(options: &DatasetOptions) -> Result<DatasetReport, TaskE
             let dir = DatasetInfo::image_dir(out, k);
             frame_to_image(&frame, k, seed)
                 .write(&dir)
-                .map_err(|e| TaskError::Usage(e.to_string()))?;
+                .map_err(|e| TaskError::Output(e.to_string()))?;
             bar.inc(1);
             Ok(())
         })
@@ -272,8 +276,8 @@ pub fn generate_dataset(options: &DatasetOptions) -> Result<DatasetReport, TaskE
     let (mut objects, mut visible) = (0, 0);
     for k in 0..options.images {
         let path = DatasetInfo::image_dir(out, k).join("meta.json");
-        let text = fs::read_to_string(&path).map_err(|e| usage(&path, e))?;
-        let meta: ImageMeta = serde_json::from_str(&text).map_err(|e| usage(&path, e))?;
+        let text = fs::read_to_string(&path).map_err(|e| input_error(&path, e))?;
+        let meta: ImageMeta = serde_json::from_str(&text).map_err(|e| input_error(&path, e))?;
         objects += meta.objects.len();
         visible += meta.objects.iter().filter(|o| o.visible_pixels > 0).count();
     }

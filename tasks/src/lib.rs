@@ -61,9 +61,7 @@ pub use pose_cmd::{
     TRIALS, Trial, calibrate_silhouette, eval_pose, pose_json, pose_table, read_pose_samples,
     train_stage2, train_trial,
 };
-pub use render_cmd::{
-    HEAD_TILT_RAD, RenderOptions, frame_meta, instance_colour, render_scene, write_frame,
-};
+pub use render_cmd::{RenderOptions, frame_meta, instance_colour, render_scene, write_frame};
 pub use segmentation_cmd::{
     Masks, default_segmentation_weights, eval_segmentation, segmentation_json, segmentation_table,
     train_classifier_cmd, train_segmentation_cmd,

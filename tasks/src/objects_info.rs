@@ -56,7 +56,7 @@ pub fn objects_table() -> String {
 /// Writes every instance's mesh as `NAME.obj` into `dir`.
 pub fn export_meshes(dir: &Path) -> Result<usize, TaskError> {
     let io =
-        |e: std::io::Error| TaskError::Usage(format!("cannot write to {}: {e}", dir.display()));
+        |e: std::io::Error| TaskError::Output(format!("cannot write to {}: {e}", dir.display()));
     std::fs::create_dir_all(dir).map_err(io)?;
     let specs = library();
     for spec in &specs {

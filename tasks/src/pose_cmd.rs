@@ -152,7 +152,7 @@ pub fn read_pose_samples(
     };
     progress.finish_and_clear();
     if samples.is_empty() && missed.iter().sum::<usize>() == 0 {
-        return Err(TaskError::Usage(format!(
+        return Err(TaskError::Input(format!(
             "{}: no object of the dataset has a usable patch",
             data.display()
         )));
@@ -233,7 +233,7 @@ pub fn train_trial(
                 .cloned()
                 .collect();
             if of.is_empty() {
-                return Err(TaskError::Usage(format!(
+                return Err(TaskError::Input(format!(
                     "{}: no {} objects to train on",
                     data.display(),
                     CATEGORY_NAMES[category]

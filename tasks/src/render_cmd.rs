@@ -4,7 +4,7 @@ use std::fs;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use clearbench_robot::fetch::TUCK;
+use clearbench_robot::fetch::{HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK};
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::objects::{Split, library};
 use clearbench_sim::render::{CameraSpec, DepthProfile, Frame, RenderScene, render};
@@ -32,9 +32,6 @@ pub struct RenderOptions {
     pub camera: CameraSpec,
 }
 
-/// Head tilt that points the Fetch's camera at the table, rad.
-pub const HEAD_TILT_RAD: f64 = 0.62;
-
 /// Builds the seeded scene (Fetch with its arm tucked and head down, table, objects settled
 /// for 0.25 s) and renders it from the head camera, jittered by up to 1 cm and 1.5°.
 pub fn render_scene(options: &RenderOptions) -> Result<Frame, TaskError> {
@@ -47,8 +44,10 @@ pub fn render_scene(options: &RenderOptions) -> Result<Frame, TaskError> {
     }
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
     let model = doc.model()?;
-    let q0 = model
-        .configuration_from_named(TUCK.into_iter().chain([("head_tilt_joint", HEAD_TILT_RAD)]))?;
+    let q0 = model.configuration_from_named(
+        TUCK.into_iter()
+            .chain([(HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD)]),
+    )?;
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut candidates: Vec<_> = library()
         .into_iter()
@@ -83,7 +82,7 @@ pub fn render_scene(options: &RenderOptions) -> Result<Frame, TaskError> {
             rng.random_range(-0.026..0.026),
         ),
     );
-    let world_from_camera = world.link_pose("head_camera_rgb_optical_frame")? * jitter;
+    let world_from_camera = world.link_pose(HEAD_CAMERA_FRAME)? * jitter;
     let scene = RenderScene::from_world(&mut world, options.seed)?;
     Ok(render(
         &scene,
@@ -95,7 +94,7 @@ pub fn render_scene(options: &RenderOptions) -> Result<Frame, TaskError> {
 }
 
 fn io_error(path: &Path, e: std::io::Error) -> TaskError {
-    TaskError::Usage(format!("cannot write {}: {e}", path.display()))
+    TaskError::Output(format!("cannot write {}: {e}", path.display()))
 }
 
 pub(crate) fn write_png(
@@ -112,10 +111,10 @@ pub(crate) fn write_png(
     encoder.set_depth(depth);
     let mut writer = encoder
         .write_header()
-        .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", path.display())))?;
+        .map_err(|e| TaskError::Output(format!("cannot write {}: {e}", path.display())))?;
     writer
         .write_image_data(data)
-        .map_err(|e| TaskError::Usage(format!("cannot write {}: {e}", path.display())))
+        .map_err(|e| TaskError::Output(format!("cannot write {}: {e}", path.display())))
 }
 
 fn depth_mm_be(depth: &[f32]) -> Vec<u8> {
@@ -295,7 +294,7 @@ pub fn write_frame(
             &preview,
         )?;
         let meta = serde_json::to_string_pretty(&frame_meta(frame, profile, seed))
-            .map_err(|e| TaskError::Usage(format!("cannot encode meta.json: {e}")))?;
+            .map_err(|e| TaskError::Output(format!("cannot encode meta.json: {e}")))?;
         let meta_path = tmp.join("meta.json");
         fs::write(&meta_path, meta).map_err(|e| io_error(&meta_path, e))?;
         Ok(vec![

@@ -120,7 +120,7 @@ pub fn read_samples(dir: &Path, size: usize) -> Result<LoadedSamples, TaskError>
     let loaded = load_samples(dir, size, &|| progress.inc(1))?;
     progress.finish_and_clear();
     if loaded.samples.is_empty() {
-        return Err(TaskError::Usage(format!(
+        return Err(TaskError::Input(format!(
             "{}: no object of the dataset has a usable patch",
             dir.display()
         )));
@@ -345,7 +345,7 @@ fn draw_preview(
     }
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
-            .map_err(|e| TaskError::Usage(format!("cannot create {}: {e}", dir.display())))?;
+            .map_err(|e| TaskError::Output(format!("cannot create {}: {e}", dir.display())))?;
     }
     crate::render_cmd::write_png(
         path,

@@ -1,6 +1,7 @@
 //! `clearbench view`: replays an episode's MCAP into Rerun, through the same Rerun sink that
 //! logs a live episode.
 
+use clearbench_robot::fetch::HEAD_CAMERA_FRAME;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -16,8 +17,8 @@ use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 
 use crate::TaskError;
 use crate::record::{
-    CAMERA_FRAME, CATEGORY_KEY, CameraShot, EventLevel, LoggedBox, LoggedObject, RrdSink, Sink,
-    Snapshot, StaticScene, gripper_width_m,
+    CATEGORY_KEY, CameraShot, EventLevel, LoggedBox, LoggedObject, RrdSink, Sink, Snapshot,
+    StaticScene, gripper_width_m,
 };
 
 /// Where a replay goes.
@@ -64,15 +65,15 @@ struct Record {
 fn read_records(path: &Path) -> Result<(Vec<Record>, Option<String>), TaskError> {
     let shown = path.display();
     let bytes =
-        std::fs::read(path).map_err(|e| TaskError::Usage(format!("cannot read {shown}: {e}")))?;
+        std::fs::read(path).map_err(|e| TaskError::Input(format!("cannot read {shown}: {e}")))?;
     if !bytes.starts_with(MAGIC) {
-        return Err(TaskError::Usage(format!(
+        return Err(TaskError::Input(format!(
             "{shown}: not an MCAP file (it does not start with the MCAP magic)"
         )));
     }
     let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
     let stream = mcap::MessageStream::new_with_options(&bytes, options)
-        .map_err(|e| TaskError::Usage(format!("{shown}: unreadable MCAP: {e}")))?;
+        .map_err(|e| TaskError::Input(format!("{shown}: unreadable MCAP: {e}")))?;
     let mut records = Vec::new();
     let mut cut = None;
     for message in stream {
@@ -218,13 +219,13 @@ pub fn replay_mcap(
     if let Some(cut) = &cut
         && !partial
     {
-        return Err(TaskError::Usage(format!(
+        return Err(TaskError::Input(format!(
             "{shown}: truncated after {} messages ({cut}); the episode did not finish. \
              `--partial` replays what it holds",
             records.len()
         )));
     }
-    let bad = |e: String| TaskError::Usage(format!("{shown}: {e}"));
+    let bad = |e: String| TaskError::Input(format!("{shown}: {e}"));
     let first_scene = records
         .iter()
         .position(|r| r.topic == "/scene")
@@ -239,69 +240,88 @@ pub fn replay_mcap(
         let joints: JointStates = decode(first).map_err(bad)?;
         scene.joints = joints.joints.into_iter().map(|j| j.name).collect();
     }
-    let mut sink = match target {
+    let sink = match target {
         ViewTarget::Spawn => RrdSink::spawn(&title)?,
         ViewTarget::File(out) => RrdSink::create(out, &title)?,
     };
-    sink.scene(&scene).map_err(bad)?;
+    let mut replay = Replay::new(shown.clone(), sink, cut);
+    replay.sink.scene(&scene).map_err(bad)?;
+    for (k, record) in records.iter().enumerate() {
+        replay.message(record, k == first_scene)?;
+    }
+    replay.flush()?;
+    replay.sink.finish().map_err(bad)?;
+    Ok(replay.summary)
+}
 
-    let secs = |nanos: u64| nanos as f64 * 1e-9;
-    let mut summary = ReplaySummary {
-        truncated: cut,
-        ..ReplaySummary::default()
-    };
-    let mut pending: Option<Snapshot> = None;
-    let mut calibration: Option<CameraCalibration> = None;
-    let mut depth: Option<RawImage> = None;
-    let mut rgb: Option<RawImage> = None;
-    let mut completed: Option<PointCloud> = None;
-    let mut world_from_camera = Isometry3::identity();
-    let mut water_radius_m = 0.0;
-    let mut estimates: BTreeMap<String, LoggedBox> = BTreeMap::new();
-    let mut truths: Vec<LoggedBox> = Vec::new();
-    let flush = |pending: &mut Option<Snapshot>, sink: &mut RrdSink| -> Result<(), TaskError> {
-        if let Some(s) = pending.take() {
-            sink.snapshot(&s).map_err(bad)?;
+/// The state of a replay between messages: the sample being assembled, the latest camera
+/// images and boxes.
+struct Replay {
+    /// The log's path, for errors.
+    shown: String,
+    sink: RrdSink,
+    summary: ReplaySummary,
+    /// The robot's sample of the latest `/tf`, written when the next sample begins.
+    pending: Option<Snapshot>,
+    calibration: Option<CameraCalibration>,
+    depth: Option<RawImage>,
+    rgb: Option<RawImage>,
+    completed: Option<PointCloud>,
+    world_from_camera: Isometry3<f64>,
+    water_radius_m: f64,
+    estimates: BTreeMap<String, LoggedBox>,
+    truths: Vec<LoggedBox>,
+}
+
+impl Replay {
+    fn new(shown: String, sink: RrdSink, truncated: Option<String>) -> Self {
+        Self {
+            shown,
+            sink,
+            summary: ReplaySummary {
+                truncated,
+                ..ReplaySummary::default()
+            },
+            pending: None,
+            calibration: None,
+            depth: None,
+            rgb: None,
+            completed: None,
+            world_from_camera: Isometry3::identity(),
+            water_radius_m: 0.0,
+            estimates: BTreeMap::new(),
+            truths: Vec::new(),
+        }
+    }
+
+    /// The error of a message that does not decode or does not fit.
+    fn bad(&self, e: String) -> TaskError {
+        TaskError::Input(format!("{}: {e}", self.shown))
+    }
+
+    /// Decodes `record` as a `T`.
+    fn decode<T: Decode>(&self, record: &Record) -> Result<T, TaskError> {
+        decode(record).map_err(|e| self.bad(e))
+    }
+
+    /// Writes the pending robot sample, if any.
+    fn flush(&mut self) -> Result<(), TaskError> {
+        if let Some(s) = self.pending.take() {
+            self.sink.snapshot(&s).map_err(|e| self.bad(e))?;
         }
         Ok(())
-    };
-    for (k, record) in records.iter().enumerate() {
-        summary.messages += 1;
-        summary.end_secs = summary.end_secs.max(secs(record.nanos));
-        let t = secs(record.nanos);
+    }
+
+    /// Replays one message; `first_scene` marks the static scene, replayed before.
+    fn message(&mut self, record: &Record, first_scene: bool) -> Result<(), TaskError> {
+        let t = record.nanos as f64 * 1e-9;
+        self.summary.messages += 1;
+        self.summary.end_secs = self.summary.end_secs.max(t);
         match record.topic.as_str() {
-            "/tf" => {
-                let tf: FrameTransforms = decode(record).map_err(bad)?;
-                let frames: Vec<(String, Isometry3<f64>)> = tf
-                    .transforms
-                    .iter()
-                    .map(|f| {
-                        let p = Pose {
-                            position: f.translation,
-                            orientation: f.rotation,
-                        };
-                        (f.child_frame_id.clone(), isometry(&Some(p)))
-                    })
-                    .collect();
-                if let [(name, pose)] = frames.as_slice()
-                    && name == CAMERA_FRAME
-                {
-                    world_from_camera = *pose;
-                    continue;
-                }
-                flush(&mut pending, &mut sink)?;
-                pending = Some(Snapshot {
-                    time_secs: t,
-                    gripper_width_m: gripper_width_m(&frames),
-                    frames,
-                    joints: Vec::new(),
-                    water: Vec::new(),
-                    water_radius_m,
-                });
-            }
+            "/tf" => self.transforms(t, record)?,
             "/joint_states" => {
-                let joints: JointStates = decode(record).map_err(bad)?;
-                if let Some(s) = &mut pending {
+                let joints: JointStates = self.decode(record)?;
+                if let Some(s) = &mut self.pending {
                     s.joints = joints
                         .joints
                         .iter()
@@ -315,68 +335,119 @@ pub fn replay_mcap(
                         .collect();
                 }
             }
-            // The first is the static scene, replayed above; later ones carry the water.
-            "/scene" if k != first_scene => {
-                let update: SceneUpdate = decode(record).map_err(bad)?;
-                for entity in update.entities.iter().filter(|e| e.id == "water") {
-                    let water: Vec<Point3<f64>> = entity
-                        .spheres
-                        .iter()
-                        .map(|s| Point3::from(isometry(&s.pose).translation.vector))
-                        .collect();
-                    if let Some(first) = entity.spheres.first() {
-                        water_radius_m = first.size.unwrap_or_default().x / 2.0;
-                    }
-                    if let Some(s) = &mut pending {
-                        s.water = water;
-                        s.water_radius_m = water_radius_m;
-                    }
-                }
-            }
-            "/camera/calibration" => calibration = Some(decode(record).map_err(bad)?),
-            "/camera/rgb" => rgb = Some(decode(record).map_err(bad)?),
-            "/camera/depth" => depth = Some(decode(record).map_err(bad)?),
-            "/camera/completed_points" => completed = Some(decode(record).map_err(bad)?),
-            "/camera/points" => {
-                flush(&mut pending, &mut sink)?;
-                let cloud: PointCloud = decode(record).map_err(bad)?;
-                let (Some(c), Some(rgb), Some(depth)) = (&calibration, rgb.take(), depth.take())
-                else {
-                    return Err(bad("a point cloud without its camera images".into()));
-                };
-                let completed = completed.take().unwrap_or_default();
-                let shot = camera_shot(t, c, &rgb, &depth, &cloud, &completed, world_from_camera)
-                    .map_err(bad)?;
-                sink.camera(&shot).map_err(bad)?;
-                summary.camera_frames += 1;
-            }
+            // The first is the static scene, replayed before; later ones carry the water.
+            "/scene" if !first_scene => self.water(record)?,
+            "/camera/calibration" => self.calibration = Some(self.decode(record)?),
+            "/camera/rgb" => self.rgb = Some(self.decode(record)?),
+            "/camera/depth" => self.depth = Some(self.decode(record)?),
+            "/camera/completed_points" => self.completed = Some(self.decode(record)?),
+            "/camera/points" => self.camera(t, record)?,
             "/objects/truth" => {
-                flush(&mut pending, &mut sink)?;
-                truths = boxes_of(&decode(record).map_err(bad)?);
+                self.flush()?;
+                self.truths = boxes_of(&self.decode(record)?);
             }
             "/objects/estimate" => {
-                for b in boxes_of(&decode(record).map_err(bad)?) {
-                    estimates.insert(b.name.clone(), b);
+                for b in boxes_of(&self.decode(record)?) {
+                    self.estimates.insert(b.name.clone(), b);
                 }
-                let estimate: Vec<LoggedBox> = estimates.values().cloned().collect();
-                sink.boxes(t, &truths, &estimate).map_err(bad)?;
+                let estimate: Vec<LoggedBox> = self.estimates.values().cloned().collect();
+                let written = self.sink.boxes(t, &self.truths, &estimate);
+                written.map_err(|e| self.bad(e))?;
             }
             "/events" => {
-                flush(&mut pending, &mut sink)?;
-                let log: Log = decode(record).map_err(bad)?;
+                self.flush()?;
+                let log: Log = self.decode(record)?;
                 let level = match log.level {
                     3 => EventLevel::Warning,
                     4 | 5 => EventLevel::Error,
                     _ => EventLevel::Info,
                 };
-                sink.event(t, level, &log.message).map_err(bad)?;
+                let written = self.sink.event(t, level, &log.message);
+                written.map_err(|e| self.bad(e))?;
             }
             _ => {}
         }
+        Ok(())
     }
-    flush(&mut pending, &mut sink)?;
-    sink.finish().map_err(bad)?;
-    Ok(summary)
+
+    /// A `/tf` message: the camera's pose, or the robot's links, which begin a sample.
+    fn transforms(&mut self, t: f64, record: &Record) -> Result<(), TaskError> {
+        let tf: FrameTransforms = self.decode(record)?;
+        let frames: Vec<(String, Isometry3<f64>)> = tf
+            .transforms
+            .iter()
+            .map(|f| {
+                let p = Pose {
+                    position: f.translation,
+                    orientation: f.rotation,
+                };
+                (f.child_frame_id.clone(), isometry(&Some(p)))
+            })
+            .collect();
+        if let [(name, pose)] = frames.as_slice()
+            && name == HEAD_CAMERA_FRAME
+        {
+            self.world_from_camera = *pose;
+            return Ok(());
+        }
+        self.flush()?;
+        self.pending = Some(Snapshot {
+            time_secs: t,
+            gripper_width_m: gripper_width_m(&frames),
+            frames,
+            joints: Vec::new(),
+            water: Vec::new(),
+            water_radius_m: self.water_radius_m,
+        });
+        Ok(())
+    }
+
+    /// A later `/scene` message: the water's spheres, into the pending sample.
+    fn water(&mut self, record: &Record) -> Result<(), TaskError> {
+        let update: SceneUpdate = self.decode(record)?;
+        for entity in update.entities.iter().filter(|e| e.id == "water") {
+            let water: Vec<Point3<f64>> = entity
+                .spheres
+                .iter()
+                .map(|s| Point3::from(isometry(&s.pose).translation.vector))
+                .collect();
+            if let Some(first) = entity.spheres.first() {
+                self.water_radius_m = first.size.unwrap_or_default().x / 2.0;
+            }
+            if let Some(s) = &mut self.pending {
+                s.water = water;
+                s.water_radius_m = self.water_radius_m;
+            }
+        }
+        Ok(())
+    }
+
+    /// A `/camera/points` message, which closes a camera frame: the shot from the images
+    /// logged before it.
+    fn camera(&mut self, t: f64, record: &Record) -> Result<(), TaskError> {
+        self.flush()?;
+        let cloud: PointCloud = self.decode(record)?;
+        let (Some(c), Some(rgb), Some(depth)) =
+            (&self.calibration, self.rgb.take(), self.depth.take())
+        else {
+            return Err(self.bad("a point cloud without its camera images".into()));
+        };
+        let completed = self.completed.take().unwrap_or_default();
+        let shot = camera_shot(
+            t,
+            c,
+            &rgb,
+            &depth,
+            &cloud,
+            &completed,
+            self.world_from_camera,
+        )
+        .map_err(|e| self.bad(e))?;
+        let written = self.sink.camera(&shot);
+        written.map_err(|e| self.bad(e))?;
+        self.summary.camera_frames += 1;
+        Ok(())
+    }
 }
 
 /// A camera frame rebuilt from its logged images.

@@ -335,7 +335,7 @@ fn with_segmenter<T>(f: impl FnOnce(&Segmenter) -> Result<T, TaskError>) -> Resu
         });
         f(segmenter
             .as_ref()
-            .map_err(|e| TaskError::Usage(e.clone()))?)
+            .map_err(|e| TaskError::Model(e.clone()))?)
     })
 }
 
@@ -354,7 +354,7 @@ fn with_models<T>(
             TransNet::load(&default_stage1_weights(), &stage2, &compute_device())
                 .map_err(|e| format!("{} weights: {e}", source.name()))
         });
-        f(net.as_ref().map_err(|e| TaskError::Usage(e.clone()))?)
+        f(net.as_ref().map_err(|e| TaskError::Model(e.clone()))?)
     })
 }
 

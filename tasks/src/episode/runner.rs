@@ -3,7 +3,8 @@
 
 use clearbench_perception::Detection;
 use clearbench_robot::fetch::{
-    FINGER_FACE_INSET_M, GRIPPER_LINK, IDLE_IN_TABLE_TASKS, READY, TUCK,
+    FINGER_FACE_INSET_M, GRIPPER_LINK, HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, IDLE_IN_TABLE_TASKS,
+    READY, SHOULDER_PAN_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK,
 };
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
@@ -22,7 +23,7 @@ use std::time::Instant;
 use super::perceive::{LookTruth, category_of, detect, observation_of};
 use super::seeds::EpisodeSeeds;
 use super::{EpisodeOutcome, EpisodeProfile, EpisodeRun, PoseError, PoseSource};
-use crate::record::{CAMERA_FRAME, EventLevel, LoggedBox, Recorder};
+use crate::record::{EventLevel, LoggedBox, Recorder};
 use crate::{ArmController, GripHold, TaskError};
 
 /// How long the arm takes from tucked to ready, s.
@@ -123,7 +124,7 @@ impl<'a> Runner<'a> {
         // The head looks down at the table, where the camera sees the objects. The robot
         // looks with its arm tucked, out of the camera's view, and then raises it to the
         // ready pose the IK works from.
-        let head = [("head_tilt_joint", crate::HEAD_TILT_RAD)];
+        let head = [(HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD)];
         let ready = model.configuration_from_named(READY.into_iter().chain(head))?;
         let look = model.configuration_from_named(TUCK.into_iter().chain(head))?;
         // The wheels, head and bellows stay put: locking them and merging the links on fixed
@@ -190,7 +191,7 @@ impl<'a> Runner<'a> {
     fn look_now(&mut self) -> Result<Look, TaskError> {
         let k = self.looks;
         self.looks += 1;
-        let world_from_camera = self.world.link_pose(CAMERA_FRAME)?;
+        let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
         let scene = RenderScene::from_world(&mut self.world, self.seeds.scene())?;
         let frame = render(
             &scene,
@@ -282,7 +283,7 @@ impl<'a> Runner<'a> {
     /// then turned to the front at the ready height, above the objects.
     pub fn raise_arm(&mut self) -> Result<(), TaskError> {
         self.event(EventLevel::Info, "phase: raise arm");
-        let pan = self.model.dof_of("shoulder_pan_joint")?;
+        let pan = self.model.dof_of(SHOULDER_PAN_JOINT)?;
         let mut beside = self.ready.clone();
         beside[pan] = self.controller.commanded()[pan];
         for target in [beside, self.ready.clone()] {

@@ -1,5 +1,6 @@
 //! The MCAP sink: Foxglove's well-known schemas in protobuf, zstd-compressed chunks.
 
+use clearbench_robot::fetch::HEAD_CAMERA_FRAME;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -15,9 +16,7 @@ use foxglove::messages::{
 };
 use nalgebra::Isometry3;
 
-use super::{
-    CAMERA_FRAME, CameraShot, EventLevel, LoggedBox, Sink, Snapshot, StaticScene, category_colour,
-};
+use super::{CameraShot, EventLevel, LoggedBox, Sink, Snapshot, StaticScene, category_colour};
 use crate::TaskError;
 
 /// The world frame of every transform.
@@ -94,7 +93,7 @@ impl McapSink {
     pub fn create(path: &Path) -> Result<Self, TaskError> {
         let shown = path.display().to_string();
         let cannot =
-            |e: &dyn std::fmt::Display| TaskError::Usage(format!("cannot write {shown}: {e}"));
+            |e: &dyn std::fmt::Display| TaskError::Output(format!("cannot write {shown}: {e}"));
         let file = File::create(path).map_err(|e| cannot(&e))?;
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
@@ -107,7 +106,7 @@ impl McapSink {
         let mut channels = Vec::new();
         for (topic, schema) in MCAP_TOPICS {
             let (name, encoding, data) = schema_of(schema).ok_or_else(|| {
-                TaskError::Usage(format!("the foxglove crate lacks the schema {schema}"))
+                TaskError::Output(format!("the foxglove crate lacks the schema {schema}"))
             })?;
             let schema_id = writer
                 .add_schema(&name, &encoding, &data)
@@ -280,7 +279,7 @@ fn point_cloud(nanos: u64, points: &[[f32; 3]], colors: &[[u8; 3]]) -> PointClou
     }
     PointCloud {
         timestamp: Some(stamp(nanos)),
-        frame_id: CAMERA_FRAME.into(),
+        frame_id: HEAD_CAMERA_FRAME.into(),
         pose: Some(pose(&Isometry3::identity())),
         point_stride: 16,
         fields: vec![
@@ -417,7 +416,7 @@ impl Sink for McapSink {
             TF,
             t,
             &FrameTransforms {
-                transforms: vec![transform(t, CAMERA_FRAME, &frame.world_from_camera)],
+                transforms: vec![transform(t, HEAD_CAMERA_FRAME, &frame.world_from_camera)],
             },
         )?;
         self.write(
@@ -425,7 +424,7 @@ impl Sink for McapSink {
             t,
             &CameraCalibration {
                 timestamp: Some(stamp(t)),
-                frame_id: CAMERA_FRAME.into(),
+                frame_id: HEAD_CAMERA_FRAME.into(),
                 width: w,
                 height: h,
                 distortion_model: "plumb_bob".into(),
@@ -442,7 +441,7 @@ impl Sink for McapSink {
             t,
             &RawImage {
                 timestamp: Some(stamp(t)),
-                frame_id: CAMERA_FRAME.into(),
+                frame_id: HEAD_CAMERA_FRAME.into(),
                 width: w,
                 height: h,
                 encoding: "rgb8".into(),
@@ -461,7 +460,7 @@ impl Sink for McapSink {
             t,
             &RawImage {
                 timestamp: Some(stamp(t)),
-                frame_id: CAMERA_FRAME.into(),
+                frame_id: HEAD_CAMERA_FRAME.into(),
                 width: w,
                 height: h,
                 encoding: "32FC1".into(),

@@ -18,6 +18,7 @@ mod rrd_log;
 use std::path::{Path, PathBuf};
 
 use clearbench_robot::RobotModel;
+use clearbench_robot::fetch::FINGER_LINKS;
 use clearbench_sim::objects::Category;
 use clearbench_sim::render::{Frame, LinkMesh, robot_visual_meshes};
 use clearbench_sim::{SimWorld, TableSpec};
@@ -33,9 +34,6 @@ use crate::{TaskError, frame_to_image};
 
 /// State samples (transforms, joints, gripper) per second of simulated time.
 pub const LOG_RATE_HZ: f64 = 30.0;
-
-/// The frame the head camera's images are in.
-pub const CAMERA_FRAME: &str = "head_camera_rgb_optical_frame";
 
 /// Where one episode's logs go; both `None` logs nothing.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -81,7 +79,7 @@ impl EpisodeLog {
     pub fn prepare(&self) -> Result<(), TaskError> {
         for path in [&self.mcap, &self.rrd].into_iter().flatten() {
             let cannot = |e: std::io::Error| {
-                TaskError::Usage(format!("cannot write {}: {e}", path.display()))
+                TaskError::Output(format!("cannot write {}: {e}", path.display()))
             };
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir).map_err(cannot)?;
@@ -213,9 +211,6 @@ pub fn category_colour(category: Category) -> [u8; 3] {
         Category::WineCup => [220, 60, 200],
     }
 }
-
-/// The robot's two finger links.
-const FINGER_LINKS: [&str; 2] = ["r_gripper_finger_link", "l_gripper_finger_link"];
 
 /// Distance between the finger links in `frames` (`world_from_frame` by name), m; 0 when
 /// either is missing.
@@ -460,7 +455,7 @@ impl Recorder {
         }
         self.finished = true;
         match error {
-            Some(e) => Err(TaskError::Usage(format!("episode log: {e}"))),
+            Some(e) => Err(TaskError::Output(format!("episode log: {e}"))),
             None => Ok(()),
         }
     }
@@ -525,11 +520,7 @@ fn completed_points(frame: &Frame, seed: u64) -> Result<ColouredPoints, String> 
                 }
                 let z = estimate.depth_m[p] as f64;
                 let (u, v) = patch.patch_box.image_position(size, i, j);
-                points.push([
-                    ((u - c.cx) / c.fx * z) as f32,
-                    ((v - c.cy) / c.fy * z) as f32,
-                    z as f32,
-                ]);
+                points.push(c.unproject([u, v], z).coords.cast::<f32>().into());
                 colors.push(*colour);
             }
         }
@@ -548,12 +539,7 @@ fn back_project(frame: &Frame) -> ColouredPoints {
             continue;
         }
         let (u, v) = ((k % w) as f64 + 0.5, (k / w) as f64 + 0.5);
-        let z = z as f64;
-        points.push([
-            ((u - c.cx) / c.fx * z) as f32,
-            ((v - c.cy) / c.fy * z) as f32,
-            z as f32,
-        ]);
+        points.push(c.unproject([u, v], z as f64).coords.cast::<f32>().into());
         colors.push(frame.rgb[k]);
     }
     (points, colors)

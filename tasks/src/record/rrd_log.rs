@@ -100,12 +100,12 @@ impl RrdSink {
         let shown = path.display().to_string();
         // Fail early and clearly when the file cannot be created.
         std::fs::File::create(path)
-            .map_err(|e| TaskError::Usage(format!("cannot write {shown}: {e}")))?;
+            .map_err(|e| TaskError::Output(format!("cannot write {shown}: {e}")))?;
         let stream = rerun::RecordingStreamBuilder::new("clearbench")
             .recording_name(title)
             .send_properties(false)
             .save(path)
-            .map_err(|e| TaskError::Usage(rerun_error(&shown, e)))?;
+            .map_err(|e| TaskError::Output(rerun_error(&shown, e)))?;
         Ok(Self {
             stream: Some(stream),
             paths: BTreeMap::new(),
@@ -120,7 +120,7 @@ impl RrdSink {
             .recording_name(title)
             .send_properties(false)
             .spawn()
-            .map_err(|e| TaskError::Usage(format!("cannot spawn the Rerun viewer: {e}")))?;
+            .map_err(|e| TaskError::Output(format!("cannot spawn the Rerun viewer: {e}")))?;
         Ok(Self {
             stream: Some(stream),
             paths: BTreeMap::new(),

@@ -1,0 +1,226 @@
+use super::*;
+
+#[test]
+fn a_panicking_or_timed_out_episode_becomes_its_failure() {
+    let crash = caught::<()>(|| panic!("joint {} exploded", 3));
+    assert_eq!(crash, Err("crash: joint 3 exploded".to_owned()));
+    let crash = caught::<()>(|| std::panic::panic_any(7u8));
+    assert_eq!(crash, Err("crash: panic".to_owned()));
+    let timeout = caught::<()>(|| Err(TaskError::Timeout { budget_secs: 2.0 }));
+    assert_eq!(timeout, Err("timeout".to_owned()));
+    let error = caught::<()>(|| Err(TaskError::Usage("bad".into())));
+    assert_eq!(error, Err("error: bad".to_owned()));
+    assert_eq!(caught(|| Ok(5)), Ok(5));
+}
+
+#[test]
+fn distractors_are_seeded_other_instances() {
+    let pool: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
+    for seed in 0..50 {
+        let d = pick_distractors(&pool, "b", seed);
+        assert!(d.len() <= 2 && !d.iter().any(|n| n == "b"), "{d:?}");
+        assert_eq!(d, pick_distractors(&pool, "b", seed));
+    }
+    let counts: Vec<usize> = (0..50)
+        .map(|s| pick_distractors(&pool, "b", s).len())
+        .collect();
+    assert!((0..=2).all(|n| counts.contains(&n)), "{counts:?}");
+}
+
+#[test]
+fn shards_parse_and_split_the_list_into_disjoint_parts() {
+    assert_eq!(parse_shard("2/4").ok(), Some((2, 4)));
+    assert_eq!(parse_shard(" 1 / 1 ").ok(), Some((1, 1)));
+    for bad in ["0/3", "4/3", "3", "a/b", "1/0", "-1/2", ""] {
+        let error = parse_shard(bad).err().map(|e| e.to_string());
+        assert!(
+            error.as_deref().is_some_and(|e| e.contains("--shard")),
+            "{bad}: {error:?}"
+        );
+    }
+    for n in 1..=5 {
+        for index in 0..23 {
+            let owners: Vec<usize> = (1..=n).filter(|&k| in_shard(index, (k, n))).collect();
+            assert_eq!(owners.len(), 1, "episode {index} of {n} shards: {owners:?}");
+        }
+        let sizes: Vec<usize> = (1..=n)
+            .map(|k| (0..23).filter(|&i| in_shard(i, (k, n))).count())
+            .collect();
+        assert!(sizes.iter().max().unwrap_or(&0) - sizes.iter().min().unwrap_or(&0) <= 1);
+    }
+}
+
+#[test]
+fn the_episode_list_cycles_instances_bowls_and_seeds() -> Result<(), TaskError> {
+    let options = BenchOptions {
+        episodes: 7,
+        ..BenchOptions::new(BenchTask::PickPlace)
+    };
+    let list = plan_episodes(&options)?;
+    assert_eq!(list.len(), 14);
+    let water: Vec<&Planned> = list
+        .iter()
+        .filter(|p| p.category == Category::WaterCup)
+        .collect();
+    let names: std::collections::BTreeSet<&str> =
+        water.iter().map(|p| p.instance.as_str()).collect();
+    // The test split's water cups, in turn.
+    let pool: Vec<String> = library()
+        .into_iter()
+        .filter(|o| o.category == Category::WaterCup && o.split == Split::Test)
+        .map(|o| o.name)
+        .collect();
+    assert_eq!(names.len(), pool.len().min(7));
+    assert_eq!(water[0].instance, water[pool.len()].instance);
+    for (i, p) in list.iter().enumerate() {
+        assert_eq!((p.index, p.seed), (i, episode_seed(options.seed, i)));
+        assert!(p.bowl.is_none() && !p.distractors.contains(&p.instance));
+    }
+    // Pouring meets every bowl of the split and carries no distractors.
+    let pour = plan_episodes(&BenchOptions {
+        episodes: 12,
+        categories: vec![Category::WaterCup],
+        ..BenchOptions::new(BenchTask::Pour)
+    })?;
+    let bowls: std::collections::BTreeSet<&str> =
+        pour.iter().filter_map(|p| p.bowl.as_deref()).collect();
+    let all_bowls = library()
+        .into_iter()
+        .filter(|o| o.category == Category::Bowl && o.split == Split::Test)
+        .count();
+    assert_eq!(bowls.len(), all_bowls);
+    assert!(pour.iter().all(|p| p.distractors.is_empty()));
+    // Another seed, other episode seeds; the same seed, the same list.
+    let again = plan_episodes(&options)?;
+    assert_eq!(
+        list.iter().map(|p| p.seed).collect::<Vec<_>>(),
+        again.iter().map(|p| p.seed).collect::<Vec<_>>()
+    );
+    let other = plan_episodes(&BenchOptions { seed: 1, ..options })?;
+    assert!(list.iter().zip(&other).all(|(a, b)| a.seed != b.seed));
+    Ok(())
+}
+
+/// An episode result of `instance` that picked and then placed (or poured) as told.
+fn result(
+    index: usize,
+    category: Category,
+    instance: &str,
+    pick: bool,
+    stage: bool,
+) -> EpisodeResult {
+    EpisodeResult {
+        index,
+        seed: index as u64,
+        category,
+        instance: instance.into(),
+        bowl: None,
+        distractors: Vec::new(),
+        outcome: EpisodeOutcome {
+            pick_success: pick,
+            place_success: Some(stage),
+            ..EpisodeOutcome::default()
+        },
+        wall_secs: 1.0,
+    }
+}
+
+#[test]
+fn the_results_document_counts_per_category_and_per_instance() {
+    let episodes = vec![
+        result(3, Category::WaterCup, "water_cup_b", true, false),
+        result(0, Category::WaterCup, "water_cup_a", true, true),
+        result(1, Category::WaterCup, "water_cup_a", false, false),
+        result(2, Category::WaterCup, "water_cup_b", true, true),
+        result(4, Category::WineCup, "wine_cup_a", true, true),
+    ];
+    let document = ResultsDocument::new(
+        BenchTask::PickPlace,
+        PoseSource::Oracle,
+        crate::CalibrationError::default(),
+        9,
+        episodes,
+        &[Category::WaterCup, Category::WineCup],
+    );
+    let indices: Vec<usize> = document.episodes.iter().map(|r| r.index).collect();
+    assert_eq!(indices, [0, 1, 2, 3, 4]);
+    let water = &document.summary["water_cup"];
+    assert_eq!((water.pick.successes, water.pick.attempts), (3, 4));
+    let place = water.place.as_ref().map(|r| (r.successes, r.attempts));
+    assert_eq!(place, Some((2, 3)), "places count out of picks");
+    assert!(water.pour.is_none());
+    assert_eq!(water.pick.instances, 2);
+    let a = &water.instances["water_cup_a"];
+    assert_eq!((a.pick.successes, a.pick.attempts), (1, 2));
+    let b = &water.instances["water_cup_b"];
+    assert_eq!(
+        b.place.as_ref().map(|r| (r.successes, r.attempts)),
+        Some((1, 2))
+    );
+    let wine = &document.summary["wine_cup"];
+    assert_eq!((wine.pick.successes, wine.pick.attempts), (1, 1));
+    // The JSON reads back as the same document.
+    let back: ResultsDocument = serde_json::from_value(document.to_json())
+        .ok()
+        .unwrap_or_else(|| panic!("results.json does not read back"));
+    assert_eq!(back, document);
+}
+
+#[test]
+fn merged_shards_make_the_document_of_the_whole_run() -> Result<(), TaskError> {
+    let dir = std::env::temp_dir().join(format!("clearbench-merge-{}", std::process::id()));
+    let all: Vec<EpisodeResult> = (0..6)
+        .map(|i| {
+            result(
+                i,
+                Category::WineCup,
+                ["wine_cup_a", "wine_cup_b"][i % 2],
+                i != 4,
+                i % 3 != 0,
+            )
+        })
+        .collect();
+    let document = |episodes: Vec<EpisodeResult>, shard: Option<&str>| {
+        let mut d = ResultsDocument::new(
+            BenchTask::PickPlace,
+            PoseSource::Oracle,
+            crate::CalibrationError::default(),
+            5,
+            episodes,
+            &[Category::WineCup],
+        );
+        d.shard = shard.map(String::from);
+        d.to_json()
+    };
+    let mut shards = Vec::new();
+    for k in 1..=3 {
+        let part = dir.join(format!("shard{k}"));
+        fs::create_dir_all(&part).map_err(|e| TaskError::Output(e.to_string()))?;
+        let mine = all
+            .iter()
+            .filter(|r| in_shard(r.index, (k, 3)))
+            .cloned()
+            .collect();
+        write_atomically(
+            &part.join("results.json"),
+            &document(mine, Some(&format!("{k}/3"))),
+        )?;
+        shards.push(part);
+    }
+    let merged = merge_results(&shards, &dir.join("merged"))?;
+    assert_eq!(merged, document(all, None));
+    // A shard of another run is refused, naming it.
+    let stranger = dir.join("stranger");
+    fs::create_dir_all(&stranger).map_err(|e| TaskError::Output(e.to_string()))?;
+    let mut other: ResultsDocument = serde_json::from_value(document(vec![], None))
+        .map_err(|e| TaskError::Input(e.to_string()))?;
+    other.seed = 6;
+    write_atomically(&stranger.join("results.json"), &other.to_json())?;
+    shards.push(stranger.clone());
+    let error = merge_results(&shards, &dir.join("merged2"))
+        .err()
+        .map(|e| e.to_string());
+    assert!(error.is_some_and(|e| e.contains("stranger")));
+    let _ = fs::remove_dir_all(&dir);
+    Ok(())
+}
