@@ -1,6 +1,7 @@
 //! clearbench's own Fetch URDF and the manufacturer's give the same `world_from_link` for every
 //! link they share, at seeded random configurations within the joint limits.
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -11,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 fn load(path: &Path, reference: &Path) -> Result<RobotModel, Box<dyn std::error::Error>> {

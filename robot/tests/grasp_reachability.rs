@@ -14,7 +14,7 @@ use nalgebra::{Isometry3, Point3};
 #[test]
 fn reachable_grasps_are_found_and_unreachable_ones_reported()
 -> Result<(), Box<dyn std::error::Error>> {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let model = UrdfDocument::load(&urdf, &PackagePath::default())?.model()?;
     let controlled = Controlled::fetch_arm(&model)?;
     let ready = model.configuration_from_named(READY)?;

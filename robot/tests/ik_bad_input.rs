@@ -12,7 +12,7 @@ use clearbench_robot::{
 use nalgebra::{Isometry3, Translation3};
 
 fn fetch() -> Result<RobotModel, Box<dyn std::error::Error>> {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     Ok(UrdfDocument::load(&urdf, &PackagePath::default())?.model()?)
 }
 

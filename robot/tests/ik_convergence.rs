@@ -19,7 +19,7 @@ const TICKS: usize = 300;
 
 #[test]
 fn reaches_random_targets_within_limits() -> Result<(), Box<dyn std::error::Error>> {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let model = UrdfDocument::load(&urdf, &PackagePath::default())?.model()?;
     let controlled = Controlled::fetch_arm(&model)?;
     let ready = model.configuration_from_named(READY)?;

@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn fetch() -> Result<RobotModel, Box<dyn std::error::Error>> {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     Ok(UrdfDocument::load(&urdf, &PackagePath::default())?.model()?)
 }
 

@@ -6,7 +6,7 @@ use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
 
 fn run(seed: u64) -> Result<Vec<u8>, Box<dyn std::error::Error>> {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let model = doc.model()?;
     let q0 =

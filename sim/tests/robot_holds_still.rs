@@ -9,7 +9,7 @@ use clearbench_sim::{SimWorld, TIMESTEP_SECS, WorldSpec};
 #[test]
 fn gripper_drifts_less_than_a_millimetre_in_ten_seconds() -> Result<(), Box<dyn std::error::Error>>
 {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let model = doc.model()?;
     // Arm stretched out sideways and forwards: the hardest pose for gravity.

@@ -149,7 +149,8 @@ fn fuzz_file(seed: u8, path: &Path, window: usize, check: impl Fn() -> Result<()
 fn damaged_urdfs_give_errors_naming_the_file() {
     let dir = temp("urdf");
     let urdf = dir.join("fetch.urdf");
-    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let shipped =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     std::fs::copy(&shipped, &urdf).unwrap_or_else(|e| panic!("{e}"));
     let packages = PackagePath::new([dir.clone()]);
     fuzz_file(1, &urdf, usize::MAX, || {
@@ -163,7 +164,7 @@ fn damaged_urdfs_give_errors_naming_the_file() {
 fn weights_copy(name: &str, sub: &str) -> PathBuf {
     let dir = temp(name);
     let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/weights")
+        .join("../assets/weights")
         .join(sub);
     let entries =
         std::fs::read_dir(&shipped).unwrap_or_else(|e| panic!("{}: {e}", shipped.display()));

@@ -36,7 +36,7 @@ fn temp(name: &str) -> PathBuf {
 }
 
 fn stage1_weights() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/weights/stage1")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage1")
 }
 
 fn dataset(dir: &Path, images: usize) -> TestResult {
@@ -202,7 +202,7 @@ fn the_silhouette_recovers_sizes_and_its_calibration_is_written() -> TestResult 
     // Calibrating a copy of the shipped weights writes one ratio per category into their
     // config, which loads.
     std::fs::create_dir_all(&out)?;
-    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/weights/stage2");
+    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights/stage2");
     for file in ["pose.json", "pose.bpk"] {
         std::fs::copy(shipped.join(file), out.join(file))?;
     }
@@ -227,7 +227,7 @@ fn the_silhouette_recovers_sizes_and_its_calibration_is_written() -> TestResult 
 /// the training split's, as `size_ranges` computes them from its views.
 #[test]
 fn shipped_size_ranges_are_the_training_instances() -> TestResult {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/weights");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/weights");
     for sub in ["stage2", "baseline"] {
         let path = root.join(sub).join("pose.json");
         let config = PoseNetConfig::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -10,7 +10,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 fn options(seed: u64, objects: usize, profile: DepthProfile) -> RenderOptions {
     RenderOptions {
-        urdf: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf"),
+        urdf: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf"),
         seed,
         objects,
         split: Split::Test,

@@ -13,7 +13,7 @@ use nalgebra::Translation3;
 #[test]
 fn simulated_gripper_reaches_a_target_thirty_centimetres_away()
 -> Result<(), Box<dyn std::error::Error>> {
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let model = doc.model()?;
     let ready = model.configuration_from_named(READY)?;
@@ -45,7 +45,7 @@ fn simulated_gripper_reaches_a_target_thirty_centimetres_away()
 #[test]
 fn gripper_closes_only_with_enough_force() -> Result<(), Box<dyn std::error::Error>> {
     use clearbench_robot::motion::{GripperCommand, hold};
-    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/robots/fetch/fetch.urdf");
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let model = doc.model()?;
     let finger = model.dof_of("r_gripper_finger_joint")?;

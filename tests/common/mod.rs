@@ -1,7 +1,8 @@
-//! What the integration tests share: where the manufacturer's Fetch description is.
+//! What the integration tests share: where the manufacturer's Fetch description is. The root
+//! tests and the crates' tests (through `#[path]`) include this one file.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The environment variable naming the folder that holds `fetch_description/`.
 pub const REFERENCE_ENV: &str = "CLEARBENCH_REFERENCE_DIR";
@@ -22,7 +23,13 @@ pub fn reference_dir(what: &str) -> Option<PathBuf> {
         );
         return Some(dir);
     }
-    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference");
+    // The checkout: the first folder up from the including crate that holds `Cargo.lock`.
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let checkout = crate_dir
+        .ancestors()
+        .find(|d| d.join("Cargo.lock").is_file())
+        .unwrap_or(crate_dir);
+    let beside = checkout.join("../shared/reference");
     if urdf(&beside).is_file() {
         return Some(beside);
     }
