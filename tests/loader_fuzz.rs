@@ -5,10 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
-use clearbench_perception::classifier::CategoryHead;
-use clearbench_perception::pose_training::load_stage2;
-use clearbench_perception::segmentation::Segmenter;
-use clearbench_perception::stage1::load_consistency;
+use clearbench_perception::inference::CategoryHead;
+use clearbench_perception::inference::Segmenter;
+use clearbench_perception::inference::load_consistency;
+use clearbench_perception::inference::load_stage2;
 use clearbench_perception::{DatasetInfo, Device, RgbdImage};
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::objects::Category;

@@ -10,16 +10,19 @@ use std::path::{Path, PathBuf};
 use burn::prelude::Config;
 use burn::tensor::Device;
 use clearbench_perception::WeightsPath;
-use clearbench_perception::dataset::{DatasetInfo, RgbdImage};
-use clearbench_perception::point_cloud::GeneralizedPointCloud;
-use clearbench_perception::pose_training::{
-    POSE_WEIGHTS, PoseSample, PoseTrainOptions, calibrate_stage2, load_pose_samples, load_stage2,
-    scale_priors, train_pose,
+use clearbench_perception::data::GeneralizedPointCloud;
+use clearbench_perception::data::PoseSample;
+use clearbench_perception::data::{DatasetInfo, RgbdImage};
+use clearbench_perception::inference::Stage2;
+use clearbench_perception::inference::TransNet;
+use clearbench_perception::inference::load_consistency;
+use clearbench_perception::inference::{load_pose_samples, load_stage2};
+use clearbench_perception::models::POSE_WEIGHTS;
+use clearbench_perception::models::refine;
+use clearbench_perception::models::{PoseEstimate, PoseNetConfig};
+use clearbench_perception::training::{
+    PoseTrainOptions, calibrate_stage2, scale_priors, train_pose,
 };
-use clearbench_perception::silhouette::refine;
-use clearbench_perception::stage1::load_consistency;
-use clearbench_perception::stage2::{PoseEstimate, PoseNetConfig, Stage2};
-use clearbench_perception::transnet::TransNet;
 use clearbench_sim::objects::{Category, ObjectModel, Split, library};
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{DatasetOptions, generate_dataset};

@@ -6,11 +6,12 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
+use clearbench_perception::core::to_vec;
+use clearbench_perception::data::{batch, load_samples};
 use clearbench_perception::evaluation::evaluate;
-use clearbench_perception::nets::DepthNetConfig;
-use clearbench_perception::stage1::to_vec;
-use clearbench_perception::stage1::{load_consistency, load_separate};
-use clearbench_perception::training::{RunPaths, TrainEnd, batch, load_samples, train};
+use clearbench_perception::inference::{load_consistency, load_separate};
+use clearbench_perception::models::DepthNetConfig;
+use clearbench_perception::training::{RunPaths, TrainEnd, train};
 use clearbench_perception::{PATCH_SIZE, Sample, TrainOptions, TrainTarget, WeightsPath};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};

@@ -1,8 +1,9 @@
 //! The silhouette refinement's cost per object: reading the outline of a cup seen 1 m away
 //! (about 50 × 70 px) from a 640 × 480 mask, and fitting the size to it.
 
-use clearbench_perception::silhouette::{Silhouette, refine};
-use clearbench_perception::stage2::PoseEstimate;
+use clearbench_perception::data::Silhouette;
+use clearbench_perception::models::PoseEstimate;
+use clearbench_perception::models::refine;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 

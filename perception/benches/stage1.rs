@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use burn::tensor::Device;
-use clearbench_perception::stage1::{Stage1, load_consistency};
+use clearbench_perception::inference::{Stage1, load_consistency};
 use clearbench_perception::{PATCH_SIZE, Patch, PatchBox, Stage1Config, Stage1Input};
 use criterion::{Criterion, criterion_group, criterion_main};
 

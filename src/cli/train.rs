@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use clap::{Subcommand, ValueEnum};
-use clearbench_perception::classifier::ClassifierTrainOptions;
-use clearbench_perception::pose_training::PoseTrainOptions;
-use clearbench_perception::segmentation_training::SegTrainOptions;
+use clearbench_perception::training::ClassifierTrainOptions;
+use clearbench_perception::training::PoseTrainOptions;
+use clearbench_perception::training::SegTrainOptions;
 use clearbench_perception::training::{RunPaths, TrainEnd};
 use clearbench_perception::{CATEGORY_NAMES, TrainOptions, TrainTarget, WeightsPath};
 use clearbench_tasks::{

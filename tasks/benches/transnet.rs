@@ -3,9 +3,9 @@
 //! stage 2 on every object cut out by the ground-truth masks; and the robot's whole pipeline,
 //! segmentation then both stages on the predicted masks. Rendering the frame is not measured.
 
-use clearbench_perception::segmentation::{Segmenter, predicted_image};
-use clearbench_perception::stage1::compute_device;
-use clearbench_perception::transnet::TransNet;
+use clearbench_perception::core::compute_device;
+use clearbench_perception::inference::TransNet;
+use clearbench_perception::inference::{Segmenter, predicted_image};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
 use clearbench_tasks::{

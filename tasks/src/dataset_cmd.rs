@@ -1,11 +1,11 @@
 //! `clearbench dataset`: seeded RGB-D training and test images of transparent objects on the
 //! table, from head-camera-like viewpoints, in the format of
-//! [`clearbench_perception::dataset`].
+//! [`clearbench_perception::data::dataset`].
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use clearbench_perception::dataset::{
+use clearbench_perception::data::dataset::{
     DatasetInfo, FORMAT, FORMAT_VERSION, ImageMeta, ObjectAnnotation, Pose, quantise_depth,
     quantise_normal,
 };

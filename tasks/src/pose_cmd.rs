@@ -3,14 +3,15 @@
 
 use std::path::Path;
 
-use clearbench_perception::pose_training::{
-    POSE_WEIGHTS, PoseEvaluation, PoseSample, PoseScores, PoseTrainOptions, calibrate_stage2,
-    evaluate_pose_per_category, load_pose_samples, load_predicted_pose_samples, load_stage2,
-    train_pose,
+use clearbench_perception::data::PoseSample;
+use clearbench_perception::evaluation::{PoseEvaluation, PoseScores, evaluate_pose_per_category};
+use clearbench_perception::inference::Segmenter;
+use clearbench_perception::inference::{load_consistency, load_separate};
+use clearbench_perception::inference::{
+    load_pose_samples, load_predicted_pose_samples, load_stage2,
 };
-use clearbench_perception::segmentation::Segmenter;
-use clearbench_perception::stage1::{load_consistency, load_separate};
-use clearbench_perception::stage2::{CATEGORIES, CloudInput, Embedding};
+use clearbench_perception::models::{CATEGORIES, CloudInput, Embedding, POSE_WEIGHTS};
+use clearbench_perception::training::{PoseTrainOptions, calibrate_stage2, train_pose};
 use clearbench_perception::{CATEGORY_NAMES, DatasetInfo, Device, WeightsPath};
 use serde_json::{Value, json};
 
@@ -168,7 +169,7 @@ pub fn calibrate_silhouette(
     stage1: &Path,
     weights: &Path,
 ) -> Result<(Vec<f32>, Vec<f64>, usize), TaskError> {
-    let device = clearbench_perception::stage1::compute_device();
+    let device = clearbench_perception::core::compute_device();
     // The weights must load before the dataset is read.
     load_stage2(weights, &device)?;
     let (info, samples, _) = read_pose_samples(data, stage1, true, None, &device)?;
@@ -195,7 +196,7 @@ pub fn train_stage2(
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
     check_run(options.steps, options.batch_size, options.learning_rate)?;
     check_fresh(out, overwrite)?;
-    let device = clearbench_perception::stage1::compute_device();
+    let device = clearbench_perception::core::compute_device();
     let (_, samples, _) = read_pose_samples(data, stage1, true, None, &device)?;
     fit_stage2(&samples, options, out, resume)
 }
@@ -222,7 +223,7 @@ pub fn train_trial(
     for dir in &dirs {
         check_fresh(dir, overwrite)?;
     }
-    let device = clearbench_perception::stage1::compute_device();
+    let device = clearbench_perception::core::compute_device();
     let (_, samples, _) = read_pose_samples(data, stage1, trial.consistency, None, &device)?;
     let mut runs = Vec::new();
     if trial.per_category {
@@ -292,7 +293,7 @@ pub fn eval_pose(
     refine: bool,
     seed: u64,
 ) -> Result<(PoseEvaluation, DatasetInfo), TaskError> {
-    let device = clearbench_perception::stage1::compute_device();
+    let device = clearbench_perception::core::compute_device();
     let segmenter = segmentation
         .map(|dir| Segmenter::load(dir, &device))
         .transpose()?;

@@ -5,14 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use clearbench_perception::classifier::{
-    CLASSIFIER_WEIGHTS, ClassifierTrainOptions, load_classifier_samples, train_classifier,
-};
-use clearbench_perception::segmentation::{SEG_WEIGHTS, Segmenter};
-use clearbench_perception::segmentation_training::{
-    SegScores, SegTrainOptions, evaluate_segmentation, load_seg_samples, train_segmentation,
-};
+use clearbench_perception::data::load_seg_samples;
+use clearbench_perception::evaluation::{SegScores, evaluate_segmentation};
+use clearbench_perception::inference::Segmenter;
+use clearbench_perception::models::{CLASSIFIER_WEIGHTS, SEG_WEIGHTS};
 use clearbench_perception::training::TrainEnd;
+use clearbench_perception::training::{
+    ClassifierTrainOptions, SegTrainOptions, load_classifier_samples, train_classifier,
+    train_segmentation,
+};
 use clearbench_perception::{CATEGORY_NAMES, DatasetInfo, WeightsPath};
 use serde_json::Value;
 
@@ -136,7 +137,7 @@ pub fn eval_segmentation(
     data: &Path,
     weights: &Path,
 ) -> Result<(DatasetInfo, SegScores), TaskError> {
-    let device = clearbench_perception::stage1::compute_device();
+    let device = clearbench_perception::core::compute_device();
     let segmenter = Segmenter::load(weights, &device)?;
     let info = DatasetInfo::read(data)?;
     let progress = bar(

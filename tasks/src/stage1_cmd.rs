@@ -5,9 +5,10 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use clearbench_perception::data::{LoadedSamples, load_samples};
 use clearbench_perception::evaluation::{Stage1Evaluation, evaluate};
-use clearbench_perception::stage1::{Stage1, load_consistency, load_separate};
-use clearbench_perception::training::{LoadedSamples, RunPaths, TrainEnd, load_samples, train};
+use clearbench_perception::inference::{Stage1, load_consistency, load_separate};
+use clearbench_perception::training::{RunPaths, TrainEnd, train};
 use clearbench_perception::{DepthMetrics, Device, NormalMetrics, Sample, TrainOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
@@ -184,7 +185,7 @@ pub fn eval_depth(
     weights: &Path,
     preview: Option<&Path>,
 ) -> Result<(Stage1Evaluation, usize), TaskError> {
-    let device = clearbench_perception::stage1::compute_device();
+    let device = clearbench_perception::core::compute_device();
     let with = load_consistency(weights, &device)?;
     let without = load_separate(weights, &device)?;
     let loaded = read_samples(data, with.config.patch_size)?;

@@ -12,10 +12,10 @@
 
 use std::cell::OnceCell;
 
-use clearbench_perception::camera_estimator::{CameraEstimator, segmentation_of_ids};
-use clearbench_perception::segmentation::Segmenter;
-use clearbench_perception::stage1::compute_device;
-use clearbench_perception::transnet::TransNet;
+use clearbench_perception::core::compute_device;
+use clearbench_perception::inference::Segmenter;
+use clearbench_perception::inference::TransNet;
+use clearbench_perception::inference::{CameraEstimator, segmentation_of_ids};
 use clearbench_perception::{CATEGORY_NAMES, Detection, Estimator, Mask, Observation};
 use clearbench_sim::objects::Category;
 use clearbench_sim::render::Frame;
@@ -213,7 +213,7 @@ pub(crate) fn observation_of(
         depth_m: frame
             .depth_raw
             .iter()
-            .map(|&d| clearbench_perception::dataset::quantise_depth(d))
+            .map(|&d| clearbench_perception::data::dataset::quantise_depth(d))
             .collect(),
     }
 }

@@ -26,7 +26,8 @@ use nalgebra::{Isometry3, Point3};
 pub use mcap_log::{CATEGORY_KEY, MCAP_TOPICS, McapSink, WORLD_FRAME};
 pub use rrd_log::{RrdSink, TIMELINE};
 
-use clearbench_perception::stage1::{compute_device, load_consistency};
+use clearbench_perception::core::compute_device;
+use clearbench_perception::inference::load_consistency;
 use clearbench_perception::{PATCH_SIZE, Patch, Stage1, Stage1Input};
 
 use crate::{TaskError, frame_to_image};

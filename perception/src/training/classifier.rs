@@ -1,0 +1,135 @@
+//! Training the segmentation's category head ([`crate::models::classifier`]) on the true
+//! masks of the training set with cross-entropy, seeded and mirrored like stage 1.
+
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use burn::optim::{AdamWConfig, GradientsParams};
+use burn::tensor::activation::log_softmax;
+use burn::tensor::{Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::core::device::compute_device;
+use crate::core::error::PerceptionError;
+use crate::core::weights::WeightsPath;
+use crate::data::dataset::CATEGORY_NAMES;
+use crate::data::samples::per_object;
+use crate::data::stage1_input::{DEPTH_INPUT_CHANNELS, Stage1Input};
+use crate::models::classifier::{
+    CLASSIFIER_PATCH, CLASSIFIER_WEIGHTS, CategoryNetConfig, patch_tensor,
+};
+use crate::training::run::{
+    Checkpoint, StepReport, TrainEnd, checkpoint_step, finish_run, finite_loss,
+};
+
+/// Options of a training run of the head, saved beside its weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClassifierTrainOptions {
+    /// Optimizer steps. Default 600.
+    pub steps: usize,
+    /// Patches per step. Default 32.
+    pub batch_size: usize,
+    /// AdamW learning rate, constant. Default 1e-3.
+    pub learning_rate: f64,
+    /// Seed of the initial weights and of every batch.
+    pub seed: u64,
+    /// Steps between checkpoints. Default 200.
+    pub checkpoint_every: usize,
+}
+
+impl Default for ClassifierTrainOptions {
+    fn default() -> Self {
+        Self {
+            steps: 600,
+            batch_size: 32,
+            learning_rate: 1e-3,
+            seed: 0,
+            checkpoint_every: 200,
+        }
+    }
+}
+
+/// Every object of the dataset at `dir` as a head input with its category index.
+pub fn load_classifier_samples(
+    dir: &Path,
+    on_image: &(dyn Fn() + Sync),
+) -> Result<Vec<(Stage1Input, usize)>, PerceptionError> {
+    let (_, samples, _) = per_object(dir, CLASSIFIER_PATCH, on_image, |o, p| {
+        Ok((Stage1Input::from_patch(p)?, o.category_index()?))
+    })?;
+    Ok(samples)
+}
+
+/// Trains the head on `samples` into `out` (`classifier.{json,bpk,train.json}`); `progress`
+/// sees every step's loss (its `loss`) and breaking from it stops after a checkpoint.
+pub fn train_classifier(
+    samples: &[(Stage1Input, usize)],
+    options: &ClassifierTrainOptions,
+    out: &Path,
+    resume: bool,
+    progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
+) -> Result<TrainEnd, PerceptionError> {
+    if samples.is_empty() || options.batch_size == 0 || options.steps == 0 {
+        return Err(PerceptionError::Invalid(
+            "category head: no samples, steps or batch".into(),
+        ));
+    }
+    let device = compute_device().autodiff();
+    device.seed(options.seed);
+    let config = CategoryNetConfig::new(DEPTH_INPUT_CHANNELS);
+    let checkpoint = Checkpoint {
+        dir: out.join(format!("{CLASSIFIER_WEIGHTS}.checkpoint")),
+    };
+    let optim = AdamWConfig::new().with_weight_decay(1e-4).init();
+    let (mut net, mut optim, start) =
+        checkpoint.resume(resume, options, config.init(&device), optim)?;
+    let categories = CATEGORY_NAMES.len();
+    for step in start..options.steps {
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            options.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        );
+        let drawn: Vec<(Stage1Input, usize)> = (0..options.batch_size)
+            .map(|_| {
+                let (input, category) = &samples[rng.random_range(0..samples.len())];
+                let input = if rng.random_bool(0.5) {
+                    input.mirrored()
+                } else {
+                    input.clone()
+                };
+                (input, *category)
+            })
+            .collect();
+        let refs: Vec<&Stage1Input> = drawn.iter().map(|d| &d.0).collect();
+        let mut one_hot = vec![0.0f32; drawn.len() * categories];
+        for (k, (_, c)) in drawn.iter().enumerate() {
+            one_hot[k * categories + c] = 1.0;
+        }
+        let truth: Tensor<2> =
+            Tensor::from_data(TensorData::new(one_hot, [drawn.len(), categories]), &device);
+        let logits = net.forward(patch_tensor(&refs, &device)?);
+        let loss = (log_softmax(logits, 1) * truth).sum().neg() / drawn.len() as f32;
+        let value = finite_loss(&loss, step)?;
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(options.learning_rate, net, grads);
+        let done = step + 1;
+        let flow = progress(StepReport {
+            step: done,
+            steps: options.steps,
+            loss: value,
+        });
+        let at = (done, options.steps, options.checkpoint_every);
+        let stop = checkpoint_step(&checkpoint, at, flow, options, &net, &optim)?;
+        if stop {
+            return Ok(TrainEnd::Stopped { step: done });
+        }
+    }
+    finish_run(
+        WeightsPath::new(out, CLASSIFIER_WEIGHTS),
+        &config,
+        net,
+        options,
+        &checkpoint,
+    )
+}

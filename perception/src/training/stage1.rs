@@ -1,0 +1,305 @@
+//! Training stage 1 on its samples ([`crate::data::samples`]): the three runs of the paper —
+//! `F_D` with `L_d`, `F_SN` with `L_s` (on true depth, so that it can serve as the frozen
+//! perceptual network), then both together with `L_d + L_s + L_con`.
+//!
+//! Runs are seeded and resumable: the batch of step `k` is drawn from a generator seeded by
+//! `(seed, k)`, and a checkpoint (weights, optimizer state, step) is written every
+//! `checkpoint_every` steps through temporary files.
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+
+use burn::module::Module;
+use burn::optim::{AdamWConfig, GradientsParams};
+use burn::tensor::{Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::core::device::compute_device;
+use crate::core::error::PerceptionError;
+use crate::core::weights::WeightsPath;
+use crate::data::patch::PATCH_SIZE;
+use crate::data::samples::{Sample, TruthBatch, batch};
+use crate::data::stage1_input::Stage1Batch;
+use crate::models::nets::{DepthNet, DepthNetConfig, NormalNet, NormalNetConfig};
+use crate::models::stage1::{Stage1Config, Stage1Model};
+use crate::training::losses::{consistency_loss, depth_loss, normal_loss};
+use crate::training::run::{
+    Checkpoint, StepReport, TrainEnd, checkpoint_step, cosine_decay, finite_loss, write_options,
+};
+
+/// Which network(s) a run trains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrainTarget {
+    /// `F_D` alone, with `L_d`.
+    Depth,
+    /// `F_SN` alone on true depth, with `L_s`.
+    Normals,
+    /// Both, from the separately trained pair, with `L_d + L_s + L_con`.
+    Consistency,
+}
+
+impl TrainTarget {
+    /// The name of the weights a run writes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Depth => "depth",
+            Self::Normals => "normals",
+            Self::Consistency => "consistency",
+        }
+    }
+}
+
+/// Options of a training run, saved beside its weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainOptions {
+    /// What is trained.
+    pub target: TrainTarget,
+    /// Optimizer steps. Default 3000.
+    pub steps: usize,
+    /// Patches per step. Default 8 (the paper's batch size).
+    pub batch_size: usize,
+    /// AdamW learning rate at the start. Default 1e-3 (the paper's).
+    pub learning_rate: f64,
+    /// Learning rate at the end of the cosine decay. Default 1e-4.
+    pub final_learning_rate: f64,
+    /// AdamW weight decay. Default 1e-4.
+    pub weight_decay: f32,
+    /// Seed of the initial weights and of every batch.
+    pub seed: u64,
+    /// Steps between checkpoints. Default 250.
+    pub checkpoint_every: usize,
+    /// Patch side, px. Default [`crate::PATCH_SIZE`].
+    pub patch_size: usize,
+    /// Weight of `L_con` in the consistency run. Default 1.
+    pub consistency_weight: f32,
+}
+
+impl TrainOptions {
+    /// The defaults for `target`.
+    pub fn new(target: TrainTarget) -> Self {
+        Self {
+            target,
+            steps: 3000,
+            batch_size: 8,
+            learning_rate: 1e-3,
+            final_learning_rate: 1e-4,
+            weight_decay: 1e-4,
+            seed: 0,
+            checkpoint_every: 250,
+            patch_size: PATCH_SIZE,
+            consistency_weight: 1.0,
+        }
+    }
+
+    /// Cosine decay from `learning_rate` to `final_learning_rate`.
+    pub fn learning_rate_at(&self, step: usize) -> f64 {
+        cosine_decay(
+            self.learning_rate,
+            self.final_learning_rate,
+            step,
+            self.steps,
+        )
+    }
+}
+
+/// Where a run writes, and whether it continues an interrupted one.
+#[derive(Clone, Debug)]
+pub struct RunPaths {
+    /// Folder of the resulting weights (`NAME.{json,bpk}`, `NAME.train.json`) and of the
+    /// checkpoint (`NAME.checkpoint/`).
+    pub out: PathBuf,
+    /// For the consistency run: the folder holding `depth` and `normals`.
+    pub init: PathBuf,
+    /// Continue from the checkpoint in `out`.
+    pub resume: bool,
+    /// Replace weights of the same name already in `out` (else that is an error).
+    pub overwrite: bool,
+}
+
+impl RunPaths {
+    /// Fails when finished weights of `target` are in `out` and `overwrite` is off.
+    pub fn check_overwrite(&self, target: TrainTarget) -> Result<(), PerceptionError> {
+        let weights = WeightsPath::new(&self.out, target.name()).weights();
+        if weights.exists() && !self.overwrite {
+            return Err(PerceptionError::Invalid(format!(
+                "{} exists: pass --overwrite to replace it, or choose another --out",
+                weights.display()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The seeded batch of `step`.
+fn draw<'a>(samples: &'a [Sample], options: &TrainOptions, step: usize) -> Vec<Sample> {
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(options.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    (0..options.batch_size)
+        .map(|_| {
+            let s: &'a Sample = &samples[rng.random_range(0..samples.len())];
+            if rng.random_bool(0.5) {
+                s.mirrored()
+            } else {
+                s.clone()
+            }
+        })
+        .collect()
+}
+
+/// The loss of one batch for the model being trained.
+type LossFn<'a, M> = dyn Fn(&M, &Stage1Batch, &TruthBatch) -> Tensor<1> + 'a;
+
+/// The network being trained, its config and where the result goes.
+struct Trainee<'a, C, M> {
+    model: M,
+    config: &'a C,
+    weights: &'a WeightsPath,
+}
+
+fn run<C: burn::config::Config, M: Module>(
+    trainee: Trainee<'_, C, M>,
+    samples: &[Sample],
+    options: &TrainOptions,
+    paths: &RunPaths,
+    loss_of: &LossFn<'_, M>,
+    device: &Device,
+    progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
+) -> Result<TrainEnd, PerceptionError> {
+    let mut model = trainee.model;
+    if samples.is_empty() {
+        return Err(PerceptionError::Invalid("no training samples".into()));
+    }
+    paths.check_overwrite(options.target)?;
+    let checkpoint = Checkpoint {
+        dir: paths
+            .out
+            .join(format!("{}.checkpoint", options.target.name())),
+    };
+    let optim = AdamWConfig::new()
+        .with_weight_decay(options.weight_decay)
+        .init();
+    let (resumed, mut optim, start) = checkpoint.resume(paths.resume, options, model, optim)?;
+    model = resumed;
+    for step in start..options.steps {
+        let drawn = draw(samples, options, step);
+        let refs: Vec<&Sample> = drawn.iter().collect();
+        let (input, truth) = batch(&refs, device);
+        let loss = loss_of(&model, &input, &truth);
+        let value = finite_loss(&loss, step)?;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(options.learning_rate_at(step), model, grads);
+        let done = step + 1;
+        let flow = progress(StepReport {
+            step: done,
+            steps: options.steps,
+            loss: value,
+        });
+        let at = (done, options.steps, options.checkpoint_every);
+        if checkpoint_step(&checkpoint, at, flow, options, &model, &optim)? {
+            return Ok(TrainEnd::Stopped { step: done });
+        }
+    }
+    let parameters = model.num_params();
+    trainee.weights.save(trainee.config, model)?;
+    Ok(TrainEnd::Finished {
+        weights: trainee.weights.clone(),
+        parameters,
+    })
+}
+
+/// Trains what `options.target` names on `samples` and writes the weights into `paths.out`.
+/// `progress` sees every step; breaking from it stops the run after a checkpoint.
+pub fn train(
+    samples: &[Sample],
+    options: &TrainOptions,
+    paths: &RunPaths,
+    progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
+) -> Result<TrainEnd, PerceptionError> {
+    let device = compute_device().autodiff();
+    device.seed(options.seed);
+    let weights = WeightsPath::new(&paths.out, options.target.name());
+    let standard = Stage1Config::standard(options.patch_size);
+    let end = match options.target {
+        TrainTarget::Depth => {
+            let loss: &LossFn<'_, DepthNet> = &|net, input, truth| {
+                let depth = input.depth_m(net.forward(input.depth_input.clone()));
+                depth_loss(
+                    depth,
+                    truth.depth_m.clone(),
+                    input.mask.clone(),
+                    truth.valid.clone(),
+                )
+            };
+            let trainee = Trainee {
+                model: standard.depth.init(&device),
+                config: &standard.depth,
+                weights: &weights,
+            };
+            run(trainee, samples, options, paths, loss, &device, progress)?
+        }
+        TrainTarget::Normals => {
+            let loss: &LossFn<'_, NormalNet> = &|net, input, truth| {
+                let normals = net.forward(input.normal_input(truth.depth_filled_m.clone()));
+                normal_loss(normals, truth.normals.clone(), input.mask.clone())
+            };
+            let trainee = Trainee {
+                model: standard.normals.init(&device),
+                config: &standard.normals,
+                weights: &weights,
+            };
+            run(trainee, samples, options, paths, loss, &device, progress)?
+        }
+        TrainTarget::Consistency => {
+            let (depth_config, depth) = WeightsPath::new(&paths.init, "depth")
+                .load(|c: &DepthNetConfig| c.init(&device))?;
+            let (normals_config, normals) = WeightsPath::new(&paths.init, "normals")
+                .load(|c: &NormalNetConfig| c.init(&device))?;
+            let config = Stage1Config::new(depth_config, normals_config, options.patch_size);
+            // The perceptual network: the separately trained F_SN, frozen.
+            let perceptual = normals.clone().no_grad();
+            let lambda = options.consistency_weight;
+            let loss: &LossFn<'_, Stage1Model> = &|model, input, truth| {
+                let out = model.forward(input);
+                let of_truth = perceptual.forward(input.normal_input(truth.depth_filled_m.clone()));
+                let l_d = depth_loss(
+                    out.depth_m,
+                    truth.depth_m.clone(),
+                    input.mask.clone(),
+                    truth.valid.clone(),
+                );
+                let l_s = normal_loss(
+                    out.normals.clone(),
+                    truth.normals.clone(),
+                    input.mask.clone(),
+                );
+                let l_con = consistency_loss(out.normals, of_truth, input.mask.clone());
+                l_d + l_s + l_con * lambda
+            };
+            let trainee = Trainee {
+                model: Stage1Model { depth, normals },
+                config: &config,
+                weights: &weights,
+            };
+            run(trainee, samples, options, paths, loss, &device, progress)?
+        }
+    };
+    if matches!(end, TrainEnd::Stopped { .. }) {
+        return Ok(end);
+    }
+    write_options(
+        &paths
+            .out
+            .join(format!("{}.train.json", options.target.name())),
+        options,
+    )?;
+    Checkpoint {
+        dir: paths
+            .out
+            .join(format!("{}.checkpoint", options.target.name())),
+    }
+    .remove()?;
+    Ok(end)
+}
