@@ -3,7 +3,8 @@
 //!
 //! The crate is in layers, one folder each, in the manner of Burn's examples (data, model,
 //! training, inference). A file imports only from its own layer or the layers listed before
-//! it, inference never imports training, and no two files import each other in a circle:
+//! it, inference never imports training, and no two files import each other in a circle
+//! (`tests/layers.rs` checks all three):
 //!
 //! 1. [`core`]: the compute device, tensor helpers, weights files ([`WeightsPath`]) and the
 //!    check of a loaded config ([`core::NetworkConfig`]), camera and pose geometry (axis
