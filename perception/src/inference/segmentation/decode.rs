@@ -23,6 +23,29 @@ pub(super) struct CellOutput {
 /// Groups foreground cells into instances by their votes and brings the masks back to
 /// `width_px × height_px`.
 pub(super) fn decode(cells: &CellOutput, width_px: usize, height_px: usize) -> Segmentation {
+    // Connected foreground regions, split by their votes: a group per cell (0 background).
+    let (label, groups) = group_cells(cells);
+    // Category and score per group from its cells' probabilities; small groups are dropped.
+    let (ids, mut instances) = instances_of_groups(cells, &label, groups);
+    let cell_id: Vec<u8> = label
+        .iter()
+        .map(|&l| if l == 0 { 0 } else { ids[l - 1] })
+        .collect();
+    // Full resolution: bilinear foreground probability, the nearest labelled cell's id.
+    let mut instance = full_resolution(cells, &cell_id, &mut instances, width_px, height_px);
+    // Instances whose cells gave no full-resolution pixel are dropped, and ids renumbered.
+    let instances = drop_empty(instances, &mut instance);
+    Segmentation {
+        width: width_px,
+        instance,
+        instances,
+    }
+}
+
+/// The group of every cell (from 1; 0 for background and for regions too small to be an
+/// object) and the number of groups: each connected foreground region of at least
+/// [`MIN_INSTANCE_CELLS`], split by its cells' votes ([`split_component`]).
+fn group_cells(cells: &CellOutput) -> (Vec<usize>, usize) {
     let (w, h) = (cells.width, cells.height);
     let plane = w * h;
     let background = &cells.probabilities[..plane];
@@ -50,9 +73,20 @@ pub(super) fn decode(cells: &CellOutput, width_px: usize, height_px: usize) -> S
         }
         centres.extend(ours.centres);
     }
-    // Category and score per centre from its cells' probabilities; small groups are dropped.
-    let mut class_sums = vec![[0.0f32; SEG_CLASSES]; centres.len()];
-    let mut sizes = vec![0usize; centres.len()];
+    (label, centres.len())
+}
+
+/// The instance of each of `groups` groups of cells `label`: its id (0 for a group of fewer
+/// than [`MIN_INSTANCE_CELLS`], or past the 255th instance), and the instances, their
+/// category and score taken from their cells' probabilities (no pixels and no box yet).
+fn instances_of_groups(
+    cells: &CellOutput,
+    label: &[usize],
+    groups: usize,
+) -> (Vec<u8>, Vec<InstanceMask>) {
+    let plane = cells.width * cells.height;
+    let mut class_sums = vec![[0.0f32; SEG_CLASSES]; groups];
+    let mut sizes = vec![0usize; groups];
     for c in 0..plane {
         if label[c] > 0 {
             sizes[label[c] - 1] += 1;
@@ -61,7 +95,7 @@ pub(super) fn decode(cells: &CellOutput, width_px: usize, height_px: usize) -> S
             }
         }
     }
-    let mut ids = vec![0u8; centres.len()];
+    let mut ids = vec![0u8; groups];
     let mut instances = Vec::new();
     for (k, sums) in class_sums.iter().enumerate() {
         // Ids are bytes: past 255 objects the rest are left out.
@@ -83,11 +117,21 @@ pub(super) fn decode(cells: &CellOutput, width_px: usize, height_px: usize) -> S
             bbox: [u32::MAX, u32::MAX, 0, 0],
         });
     }
-    let cell_id: Vec<u8> = label
-        .iter()
-        .map(|&l| if l == 0 { 0 } else { ids[l - 1] })
-        .collect();
-    // Full resolution: bilinear foreground probability, the nearest labelled cell's id.
+    (ids, instances)
+}
+
+/// The instance id of every pixel of `width_px × height_px`: where the bilinearly
+/// interpolated foreground probability exceeds ½, the id of the nearest cell around it with
+/// one in `cell_id`. Counts each instance's pixels and grows its box.
+fn full_resolution(
+    cells: &CellOutput,
+    cell_id: &[u8],
+    instances: &mut [InstanceMask],
+    width_px: usize,
+    height_px: usize,
+) -> Vec<u8> {
+    let (w, h) = (cells.width, cells.height);
+    let background = &cells.probabilities[..w * h];
     let mut instance = vec![0u8; width_px * height_px];
     let scale = 1.0 / SEG_STRIDE as f32;
     for y in 0..height_px {
@@ -130,27 +174,26 @@ pub(super) fn decode(cells: &CellOutput, width_px: usize, height_px: usize) -> S
             }
         }
     }
-    // Instances whose cells gave no full-resolution pixel are dropped, and ids renumbered.
+    instance
+}
+
+/// `instances` without those that gave no full-resolution pixel, their ids renumbered from 1
+/// in `instance` and in themselves.
+fn drop_empty(instances: Vec<InstanceMask>, instance: &mut [u8]) -> Vec<InstanceMask> {
     let kept: Vec<InstanceMask> = instances.into_iter().filter(|m| m.pixels > 0).collect();
     let mut renumber = [0u8; 256];
     for (k, m) in kept.iter().enumerate() {
         renumber[m.id as usize] = k as u8 + 1;
     }
-    for id in &mut instance {
+    for id in instance.iter_mut() {
         *id = renumber[*id as usize];
     }
-    let instances = kept
-        .into_iter()
+    kept.into_iter()
         .map(|m| InstanceMask {
             id: renumber[m.id as usize],
             ..m
         })
-        .collect();
-    Segmentation {
-        width: width_px,
-        instance,
-        instances,
-    }
+        .collect()
 }
 
 /// The 4-connected foreground cells reachable from `start`, marking them seen.
