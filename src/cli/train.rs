@@ -6,7 +6,7 @@ use clap::{Subcommand, ValueEnum};
 use clearbench_perception::training::ClassifierTrainOptions;
 use clearbench_perception::training::PoseTrainOptions;
 use clearbench_perception::training::SegTrainOptions;
-use clearbench_perception::training::{RunPaths, TrainEnd};
+use clearbench_perception::training::{RunOptions, RunPaths, Schedule, TrainEnd};
 use clearbench_perception::{CATEGORY_NAMES, TrainOptions, TrainTarget, WeightsPath};
 use clearbench_tasks::{
     TaskError, Trial, calibrate_silhouette, default_stage1_weights, train_classifier_cmd,
@@ -79,6 +79,29 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 250)]
     #[arg(value_parser = flags::at_least_one, allow_negative_numbers = true)]
     checkpoint_every: usize,
+}
+
+impl RunArgs {
+    /// The run these flags ask for with `batch_size`, the rest from `defaults`; where
+    /// `final_divisor` is given, the rate decays along a half cosine to `--lr` over it.
+    fn options(
+        &self,
+        batch_size: usize,
+        final_divisor: Option<f64>,
+        defaults: RunOptions,
+    ) -> RunOptions {
+        RunOptions {
+            steps: self.steps,
+            batch_size,
+            learning_rate: self.lr,
+            schedule: final_divisor.map_or(defaults.schedule, |d| Schedule::Cosine {
+                final_learning_rate: self.lr / d,
+            }),
+            seed: self.seed,
+            checkpoint_every: self.checkpoint_every,
+            ..defaults
+        }
+    }
 }
 
 /// The flags of a stage-1 network.
@@ -178,12 +201,7 @@ pub fn run(command: TrainCommand) -> Result<(), TaskError> {
         TrainCommand::Pose(args) => pose(args),
         TrainCommand::Segmentation(SegmentationArgs { run, batch }) => {
             let options = SegTrainOptions {
-                steps: run.steps,
-                batch_size: batch,
-                learning_rate: run.lr,
-                final_learning_rate: run.lr / 20.0,
-                seed: run.seed,
-                checkpoint_every: run.checkpoint_every,
+                run: run.options(batch, Some(20.0), SegTrainOptions::default().run),
                 ..SegTrainOptions::default()
             };
             let (weights, images, secs) =
@@ -195,11 +213,7 @@ pub fn run(command: TrainCommand) -> Result<(), TaskError> {
         }
         TrainCommand::Classifier(ClassifierArgs { run, batch }) => {
             let options = ClassifierTrainOptions {
-                steps: run.steps,
-                batch_size: batch,
-                learning_rate: run.lr,
-                seed: run.seed,
-                checkpoint_every: run.checkpoint_every,
+                run: run.options(batch, None, ClassifierTrainOptions::default().run),
             };
             let (weights, objects, secs) =
                 train_classifier_cmd(&run.data, &options, &run.out, run.resume, run.overwrite)?;
@@ -236,12 +250,7 @@ fn report(weights: Option<WeightsPath>, what: impl FnOnce() -> String) {
 fn stage1(target: TrainTarget, args: Stage1Args, init: Option<PathBuf>) -> Result<(), TaskError> {
     let Stage1Args { run, batch } = args;
     let options = TrainOptions {
-        steps: run.steps,
-        batch_size: batch,
-        learning_rate: run.lr,
-        final_learning_rate: run.lr / 10.0,
-        seed: run.seed,
-        checkpoint_every: run.checkpoint_every,
+        run: run.options(batch, Some(10.0), TrainOptions::new(target).run),
         ..TrainOptions::new(target)
     };
     let paths = RunPaths {
@@ -278,11 +287,7 @@ fn pose(args: PoseArgs) -> Result<(), TaskError> {
         (None, MethodArg::Baseline) => PoseTrainOptions::baseline(),
     };
     let options = PoseTrainOptions {
-        steps: run.steps,
-        batch_size: batch,
-        learning_rate: run.lr,
-        seed: run.seed,
-        checkpoint_every: run.checkpoint_every,
+        run: run.options(batch, None, defaults.run),
         ..defaults
     };
     let stage1 = stage1.unwrap_or_else(default_stage1_weights);

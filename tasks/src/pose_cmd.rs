@@ -194,7 +194,7 @@ pub fn train_stage2(
     resume: bool,
     overwrite: bool,
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
-    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    check_run(&options.run)?;
     check_fresh(out, overwrite)?;
     let device = clearbench_perception::core::compute_device();
     let (_, samples, _) = read_pose_samples(data, stage1, true, None, &device)?;
@@ -218,7 +218,7 @@ pub fn train_trial(
     overwrite: bool,
 ) -> Result<Vec<(Option<WeightsPath>, usize, f64)>, TaskError> {
     let options = trial.options(base);
-    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    check_run(&options.run)?;
     let dirs = trial.weights_dirs(out);
     for dir in &dirs {
         check_fresh(dir, overwrite)?;
@@ -256,7 +256,7 @@ fn fit_stage2(
     out: &Path,
     resume: bool,
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
-    let progress = RunProgress::new(options.steps);
+    let progress = RunProgress::new(options.run.steps);
     let mut smoothed: Option<[f32; 4]> = None;
     let written = train_pose(samples, options, out, resume, &mut |r| {
         let now = [r.loss, r.terms.translation, r.terms.axis_z, r.terms.scale];

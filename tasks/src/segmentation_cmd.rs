@@ -70,7 +70,7 @@ pub fn train_segmentation_cmd(
     resume: bool,
     overwrite: bool,
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
-    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    check_run(&options.run)?;
     check_fresh(out, SEG_WEIGHTS, overwrite)?;
     let info = DatasetInfo::read(data)?;
     let reading = bar(
@@ -79,7 +79,7 @@ pub fn train_segmentation_cmd(
     );
     let (_, samples) = load_seg_samples(data, &|| reading.inc(1))?;
     reading.finish_and_clear();
-    let progress = RunProgress::new(options.steps);
+    let progress = RunProgress::new(options.run.steps);
     let mut smoothed: Option<[f32; 3]> = None;
     let end = train_segmentation(&samples, options, out, resume, &mut |r| {
         let now = [r.step.loss, r.cross_entropy, r.offset_cells];
@@ -112,7 +112,7 @@ pub fn train_classifier_cmd(
     resume: bool,
     overwrite: bool,
 ) -> Result<(Option<WeightsPath>, usize, f64), TaskError> {
-    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    check_run(&options.run)?;
     check_fresh(out, CLASSIFIER_WEIGHTS, overwrite)?;
     let info = DatasetInfo::read(data)?;
     let reading = bar(
@@ -121,7 +121,7 @@ pub fn train_classifier_cmd(
     );
     let samples = load_classifier_samples(data, &|| reading.inc(1))?;
     reading.finish_and_clear();
-    let progress = RunProgress::new(options.steps);
+    let progress = RunProgress::new(options.run.steps);
     let mut smoothed: Option<f32> = None;
     let end = train_classifier(&samples, options, out, resume, &mut |r| {
         let s = smoothed.map_or(r.loss, |s| 0.95 * s + 0.05 * r.loss);

@@ -8,7 +8,7 @@ use std::time::Instant;
 use clearbench_perception::data::{LoadedSamples, load_samples};
 use clearbench_perception::evaluation::{Stage1Evaluation, evaluate};
 use clearbench_perception::inference::{Stage1, load_consistency, load_separate};
-use clearbench_perception::training::{RunPaths, TrainEnd, train};
+use clearbench_perception::training::{RunOptions, RunPaths, TrainEnd, train};
 use clearbench_perception::{DepthMetrics, Device, NormalMetrics, Sample, TrainOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
@@ -96,8 +96,9 @@ impl RunProgress {
 }
 
 /// Refuses a run of no steps, empty batches or a learning rate that is not positive.
-pub(crate) fn check_run(steps: usize, batch: usize, learning_rate: f64) -> Result<(), TaskError> {
-    if steps == 0 || batch == 0 {
+pub(crate) fn check_run(run: &RunOptions) -> Result<(), TaskError> {
+    let learning_rate = run.learning_rate;
+    if run.steps == 0 || run.batch_size == 0 {
         return Err(TaskError::Usage(
             "--steps and --batch must be at least 1".into(),
         ));
@@ -136,17 +137,17 @@ pub fn train_stage1(
     options: &TrainOptions,
     paths: &RunPaths,
 ) -> Result<(TrainEnd, usize, f64), TaskError> {
-    check_run(options.steps, options.batch_size, options.learning_rate)?;
+    check_run(&options.run)?;
     // Refuse before the minutes of reading, not after.
     paths.check_overwrite(options.target)?;
     let loaded = read_samples(data, options.patch_size)?;
     let progress = bar(
-        options.steps,
+        options.run.steps,
         "{bar:30} {pos}/{len} steps  {per_sec}  eta {eta}  loss {msg}",
     );
     let started = Instant::now();
     // Without a terminal (a batch job's log), a line every 5 %.
-    let log_every = (!std::io::stderr().is_terminal()).then_some((options.steps / 20).max(1));
+    let log_every = (!std::io::stderr().is_terminal()).then_some((options.run.steps / 20).max(1));
     let mut first = true;
     let mut smoothed = 0.0f32;
     let outcome = train(&loaded.samples, options, paths, &mut |report| {

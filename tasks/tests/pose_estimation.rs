@@ -21,7 +21,7 @@ use clearbench_perception::models::POSE_WEIGHTS;
 use clearbench_perception::models::refine;
 use clearbench_perception::models::{PoseEstimate, PoseNetConfig};
 use clearbench_perception::training::{
-    PoseTrainOptions, calibrate_stage2, scale_priors, train_pose,
+    PoseTrainOptions, RunOptions, calibrate_stage2, scale_priors, train_pose,
 };
 use clearbench_sim::objects::{Category, ObjectModel, Split, library};
 use clearbench_sim::render::{CameraSpec, DepthProfile};
@@ -72,14 +72,18 @@ fn a_tiny_training_run_lowers_the_loss() -> TestResult {
     dataset(&data, 6)?;
     let device = Device::default();
     let samples = samples(&data, &device, 6)?;
+    let defaults = PoseTrainOptions::default();
     let options = PoseTrainOptions {
-        steps: 60,
-        batch_size: 8,
+        run: RunOptions {
+            steps: 60,
+            batch_size: 8,
+            learning_rate: 3e-3,
+            checkpoint_every: 1000,
+            seed: 2,
+            ..defaults.run
+        },
         points: 64,
-        learning_rate: 3e-3,
-        checkpoint_every: 1000,
-        seed: 2,
-        ..PoseTrainOptions::default()
+        ..defaults
     };
     let mut losses = Vec::new();
     let written = train_pose(&samples, &options, &out, false, &mut |r| {

@@ -11,7 +11,7 @@ use clearbench_perception::data::{batch, load_samples};
 use clearbench_perception::evaluation::evaluate;
 use clearbench_perception::inference::{load_consistency, load_separate};
 use clearbench_perception::models::DepthNetConfig;
-use clearbench_perception::training::{RunPaths, TrainEnd, train};
+use clearbench_perception::training::{RunOptions, RunPaths, Schedule, TrainEnd, train};
 use clearbench_perception::{PATCH_SIZE, Sample, TrainOptions, TrainTarget, WeightsPath};
 use clearbench_sim::objects::Split;
 use clearbench_sim::render::{CameraSpec, DepthProfile};
@@ -50,12 +50,17 @@ fn samples(dir: &Path) -> Result<Vec<Sample>, Box<dyn std::error::Error>> {
 
 fn options(target: TrainTarget, steps: usize) -> TrainOptions {
     TrainOptions {
-        steps,
-        batch_size: 4,
-        learning_rate: 3e-3,
-        final_learning_rate: 3e-3,
-        checkpoint_every: 1000,
-        seed: 3,
+        run: RunOptions {
+            steps,
+            batch_size: 4,
+            learning_rate: 3e-3,
+            schedule: Schedule::Cosine {
+                final_learning_rate: 3e-3,
+            },
+            checkpoint_every: 1000,
+            seed: 3,
+            ..TrainOptions::new(target).run
+        },
         ..TrainOptions::new(target)
     }
 }
@@ -133,10 +138,8 @@ fn a_stopped_run_resumes_to_the_same_weights() -> TestResult {
     let _one = ONE_RUN.lock().unwrap_or_else(|e| e.into_inner());
     let data = temp("resume-data");
     let samples = samples(&data)?;
-    let options = TrainOptions {
-        checkpoint_every: 3,
-        ..options(TrainTarget::Depth, 8)
-    };
+    let mut options = options(TrainTarget::Depth, 8);
+    options.run.checkpoint_every = 3;
     let whole = temp("resume-whole");
     losses(&samples, &options, &whole)?;
     // Finished weights are not replaced without --overwrite.

@@ -4,7 +4,6 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Tensor, TensorData};
 use rand::{Rng, SeedableRng};
@@ -18,35 +17,33 @@ use crate::data::dataset::CATEGORY_NAMES;
 use crate::data::samples::per_object;
 use crate::data::stage1_input::{DEPTH_INPUT_CHANNELS, Stage1Input};
 use crate::models::classifier::{
-    CLASSIFIER_PATCH, CLASSIFIER_WEIGHTS, CategoryNetConfig, patch_tensor,
+    CLASSIFIER_PATCH, CLASSIFIER_WEIGHTS, CategoryNet, CategoryNetConfig, patch_tensor,
 };
 use crate::training::run::{
-    Checkpoint, StepReport, TrainEnd, checkpoint_step, finish_run, finite_loss,
+    Checkpoint, RunOptions, Schedule, StepReport, TrainEnd, finish_run, optimize,
 };
 
 /// Options of a training run of the head, saved beside its weights.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ClassifierTrainOptions {
-    /// Optimizer steps. Default 600.
-    pub steps: usize,
-    /// Patches per step. Default 32.
-    pub batch_size: usize,
-    /// AdamW learning rate, constant. Default 1e-3.
-    pub learning_rate: f64,
-    /// Seed of the initial weights and of every batch.
-    pub seed: u64,
-    /// Steps between checkpoints. Default 200.
-    pub checkpoint_every: usize,
+    /// The run: 600 steps of 32 patches at a constant rate of 1e-3, weight decay 1e-4, seed
+    /// 0, a checkpoint every 200 steps.
+    #[serde(flatten)]
+    pub run: RunOptions,
 }
 
 impl Default for ClassifierTrainOptions {
     fn default() -> Self {
         Self {
-            steps: 600,
-            batch_size: 32,
-            learning_rate: 1e-3,
-            seed: 0,
-            checkpoint_every: 200,
+            run: RunOptions {
+                steps: 600,
+                batch_size: 32,
+                learning_rate: 1e-3,
+                schedule: Schedule::Constant,
+                weight_decay: 1e-4,
+                seed: 0,
+                checkpoint_every: 200,
+            },
         }
     }
 }
@@ -71,26 +68,23 @@ pub fn train_classifier(
     resume: bool,
     progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
 ) -> Result<TrainEnd, PerceptionError> {
-    if samples.is_empty() || options.batch_size == 0 || options.steps == 0 {
+    let run = &options.run;
+    if samples.is_empty() || run.batch_size == 0 || run.steps == 0 {
         return Err(PerceptionError::Invalid(
             "category head: no samples, steps or batch".into(),
         ));
     }
     let device = compute_device().autodiff();
-    device.seed(options.seed);
+    device.seed(run.seed);
     let config = CategoryNetConfig::new(DEPTH_INPUT_CHANNELS);
     let checkpoint = Checkpoint {
         dir: out.join(format!("{CLASSIFIER_WEIGHTS}.checkpoint")),
     };
-    let optim = AdamWConfig::new().with_weight_decay(1e-4).init();
-    let (mut net, mut optim, start) =
-        checkpoint.resume(resume, options, config.init(&device), optim)?;
+    let resumed = checkpoint.resume(resume, options, config.init(&device), run.optimizer())?;
     let categories = CATEGORY_NAMES.len();
-    for step in start..options.steps {
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            options.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-        );
-        let drawn: Vec<(Stage1Input, usize)> = (0..options.batch_size)
+    let loss_at = |net: &CategoryNet, step: usize| {
+        let mut rng = ChaCha8Rng::seed_from_u64(run.step_seed(step));
+        let drawn: Vec<(Stage1Input, usize)> = (0..run.batch_size)
             .map(|_| {
                 let (input, category) = &samples[rng.random_range(0..samples.len())];
                 let input = if rng.random_bool(0.5) {
@@ -109,22 +103,22 @@ pub fn train_classifier(
         let truth: Tensor<2> =
             Tensor::from_data(TensorData::new(one_hot, [drawn.len(), categories]), &device);
         let logits = net.forward(patch_tensor(&refs, &device)?);
-        let loss = (log_softmax(logits, 1) * truth).sum().neg() / drawn.len() as f32;
-        let value = finite_loss(&loss, step)?;
-        let grads = GradientsParams::from_grads(loss.backward(), &net);
-        net = optim.step(options.learning_rate, net, grads);
-        let done = step + 1;
-        let flow = progress(StepReport {
-            step: done,
-            steps: options.steps,
-            loss: value,
-        });
-        let at = (done, options.steps, options.checkpoint_every);
-        let stop = checkpoint_step(&checkpoint, at, flow, options, &net, &optim)?;
-        if stop {
-            return Ok(TrainEnd::Stopped { step: done });
-        }
-    }
+        Ok((
+            (log_softmax(logits, 1) * truth).sum().neg() / drawn.len() as f32,
+            (),
+        ))
+    };
+    let report = |step, loss, ()| {
+        progress(StepReport {
+            step,
+            steps: run.steps,
+            loss,
+        })
+    };
+    let net = match optimize(run, resumed, &checkpoint, options, loss_at, report)? {
+        Ok(net) => net,
+        Err(step) => return Ok(TrainEnd::Stopped { step }),
+    };
     finish_run(
         WeightsPath::new(out, CLASSIFIER_WEIGHTS),
         &config,

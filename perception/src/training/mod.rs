@@ -15,6 +15,6 @@ pub use calibration::{calibrate, calibrate_stage2, scale_priors, size_ranges};
 pub use classifier::{ClassifierTrainOptions, load_classifier_samples, train_classifier};
 pub use pose::{PoseStepReport, PoseTrainOptions, train_pose};
 pub use pose_loss::{LossTerms, PoseTruth, pose_batch, pose_loss};
-pub use run::{StepReport, TrainEnd, cosine_decay};
+pub use run::{RunOptions, Schedule, StepReport, TrainEnd, cosine_decay};
 pub use segmentation::{SegStepReport, SegTrainOptions, train_segmentation};
 pub use stage1::{RunPaths, TrainOptions, TrainTarget, train};

@@ -1,18 +1,131 @@
-//! What every training run shares: the learning-rate schedule, the loss check, the
-//! checkpoint written every `checkpoint_every` steps through temporary files and resumed
-//! from, and the end of a run (weights, config and options written, checkpoint removed).
+//! What every training run shares: its options ([`RunOptions`]: length, batch, AdamW and its
+//! learning-rate [`Schedule`], seed, checkpoints), the step loop (`optimize`) with its loss
+//! check, the checkpoint written every `checkpoint_every` steps through temporary files and
+//! resumed from, and the end of a run (weights, config and options written, checkpoint
+//! removed).
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use burn::module::Module;
-use burn::optim::ModuleOptimizer;
+use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::Tensor;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::core::error::PerceptionError;
 use crate::core::weights::{WeightsPath, load_module, rename, save_module};
+
+/// How a run's learning rate moves from step to step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "schedule", rename_all = "snake_case")]
+pub enum Schedule {
+    /// The peak rate throughout.
+    Constant,
+    /// A half cosine from the peak rate to `final_learning_rate` over the run.
+    Cosine {
+        /// The rate at the end of the run.
+        final_learning_rate: f64,
+    },
+    /// Linear warm-up over `warmup_steps` (at most a tenth of the run), the peak rate, then
+    /// a half cosine to zero from `anneal_point` (a fraction) of the run: the paper's stage-2
+    /// schedule.
+    WarmupAnneal {
+        /// Steps of the linear warm-up.
+        warmup_steps: usize,
+        /// Fraction of the run after which the rate anneals.
+        anneal_point: f64,
+    },
+}
+
+/// What every training run is given, whatever it trains; each network's options hold one
+/// beside their own fields, and save it flattened into `NAME.train.json`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunOptions {
+    /// Optimizer steps.
+    pub steps: usize,
+    /// Samples (patches, objects or images) per step.
+    pub batch_size: usize,
+    /// Peak AdamW learning rate.
+    pub learning_rate: f64,
+    /// How the rate moves over the run.
+    #[serde(flatten)]
+    pub schedule: Schedule,
+    /// AdamW weight decay.
+    pub weight_decay: f32,
+    /// Seed of the initial weights and of every batch.
+    pub seed: u64,
+    /// Steps between checkpoints.
+    pub checkpoint_every: usize,
+}
+
+impl RunOptions {
+    /// The learning rate of optimizer step `step` (0-based).
+    pub fn learning_rate_at(&self, step: usize) -> f64 {
+        match self.schedule {
+            Schedule::Constant => self.learning_rate,
+            Schedule::Cosine {
+                final_learning_rate,
+            } => cosine_decay(self.learning_rate, final_learning_rate, step, self.steps),
+            Schedule::WarmupAnneal {
+                warmup_steps,
+                anneal_point,
+            } => {
+                let warmup = warmup_steps.min(self.steps / 10).max(1);
+                if step < warmup {
+                    return self.learning_rate * (step + 1) as f64 / warmup as f64;
+                }
+                let start = (anneal_point * self.steps as f64) as usize;
+                if step < start {
+                    return self.learning_rate;
+                }
+                let x = (step - start) as f64 / (self.steps - start).max(1) as f64;
+                self.learning_rate * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
+            }
+        }
+    }
+
+    /// The seed of step `step`'s batch draws.
+    pub fn step_seed(&self, step: usize) -> u64 {
+        self.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    }
+
+    /// The run's optimizer: AdamW with this weight decay.
+    pub(crate) fn optimizer(&self) -> ModuleOptimizer {
+        AdamWConfig::new()
+            .with_weight_decay(self.weight_decay)
+            .init()
+    }
+}
+
+/// Runs the optimizer steps `start..run.steps` of every network's training: `loss_at(model,
+/// step)` gives the step's loss (and whatever the run reports beside it), which must be
+/// finite; a backward pass and an optimizer step at the schedule's rate follow; `progress`
+/// sees the steps done, the loss and the extra, and breaking from it stops the run. The
+/// checkpoint is written every `run.checkpoint_every` steps and when the run stops early.
+/// Returns the trained model, or the step the run stopped at.
+pub(crate) fn optimize<M: Module, O: Serialize, R>(
+    run: &RunOptions,
+    (mut model, mut optim, start): (M, ModuleOptimizer, usize),
+    checkpoint: &Checkpoint,
+    options: &O,
+    mut loss_at: impl FnMut(&M, usize) -> Result<(Tensor<1>, R), PerceptionError>,
+    mut progress: impl FnMut(usize, f32, R) -> ControlFlow<()>,
+) -> Result<Result<M, usize>, PerceptionError> {
+    for step in start..run.steps {
+        let (loss, extra) = loss_at(&model, step)?;
+        let value = finite_loss(&loss, step)?;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(run.learning_rate_at(step), model, grads);
+        let done = step + 1;
+        let flow = progress(done, value, extra);
+        let at = (done, run.steps, run.checkpoint_every);
+        if checkpoint_step(checkpoint, at, flow, options, &model, &optim)? {
+            return Ok(Err(done));
+        }
+    }
+    Ok(Ok(model))
+}
 
 /// The learning rate at `step` of `steps`, decaying from `start` to `end` along a half cosine.
 pub fn cosine_decay(start: f64, end: f64, step: usize, steps: usize) -> f64 {

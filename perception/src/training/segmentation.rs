@@ -9,7 +9,6 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor};
 use rand::{Rng, SeedableRng};
@@ -23,28 +22,18 @@ use crate::data::segmentation::{
     OFFSET_UNIT_CELLS, SEG_CLASSES, SEG_INPUT_CHANNELS, SEG_OUTPUT_CHANNELS, SegInput, SegSample,
     stack_inputs, stack_padded,
 };
-use crate::models::nets::{SEG_WEIGHTS, SegNetConfig};
+use crate::models::nets::{SEG_WEIGHTS, SegNet, SegNetConfig};
 use crate::training::run::{
-    Checkpoint, StepReport, TrainEnd, checkpoint_step, cosine_decay, finish_run, finite_loss,
+    Checkpoint, RunOptions, Schedule, StepReport, TrainEnd, finish_run, optimize,
 };
 
 /// Options of a segmentation training run, saved beside its weights.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SegTrainOptions {
-    /// Optimizer steps. Default 2000.
-    pub steps: usize,
-    /// Images per step. Default 8.
-    pub batch_size: usize,
-    /// AdamW learning rate at the start. Default 2e-3.
-    pub learning_rate: f64,
-    /// Learning rate at the end of the cosine decay. Default 1e-4.
-    pub final_learning_rate: f64,
-    /// AdamW weight decay. Default 1e-4.
-    pub weight_decay: f32,
-    /// Seed of the initial weights and of every batch.
-    pub seed: u64,
-    /// Steps between checkpoints. Default 250.
-    pub checkpoint_every: usize,
+    /// The run: 2000 steps of 8 images, a rate decaying from 2e-3 to 1e-4 along a half
+    /// cosine, weight decay 1e-4, seed 0, a checkpoint every 250 steps.
+    #[serde(flatten)]
+    pub run: RunOptions,
     /// Channels of the U-Net's first level. Default 8 (16 costs 1.9 s a step here, 8 about
     /// a quarter of that).
     pub base_channels: usize,
@@ -59,30 +48,22 @@ pub struct SegTrainOptions {
 impl Default for SegTrainOptions {
     fn default() -> Self {
         Self {
-            steps: 2000,
-            batch_size: 8,
-            learning_rate: 2e-3,
-            final_learning_rate: 1e-4,
-            weight_decay: 1e-4,
-            seed: 0,
-            checkpoint_every: 250,
+            run: RunOptions {
+                steps: 2000,
+                batch_size: 8,
+                learning_rate: 2e-3,
+                schedule: Schedule::Cosine {
+                    final_learning_rate: 1e-4,
+                },
+                weight_decay: 1e-4,
+                seed: 0,
+                checkpoint_every: 250,
+            },
             base_channels: 8,
             levels: 4,
             foreground_weight: 4.0,
             offset_weight: 1.0,
         }
-    }
-}
-
-impl SegTrainOptions {
-    /// Cosine decay from `learning_rate` to `final_learning_rate`.
-    pub fn learning_rate_at(&self, step: usize) -> f64 {
-        cosine_decay(
-            self.learning_rate,
-            self.final_learning_rate,
-            step,
-            self.steps,
-        )
     }
 }
 
@@ -177,29 +158,24 @@ pub fn train_segmentation(
     if samples.is_empty() {
         return Err(PerceptionError::Invalid("no training images".into()));
     }
-    if options.batch_size == 0 || options.steps == 0 || options.levels == 0 {
+    let run = &options.run;
+    if run.batch_size == 0 || run.steps == 0 || options.levels == 0 {
         return Err(PerceptionError::Invalid(
             "segmentation training: steps, batch size and levels must be positive".into(),
         ));
     }
     let device = compute_device().autodiff();
-    device.seed(options.seed);
+    device.seed(run.seed);
     let config = SegNetConfig::new(SEG_INPUT_CHANNELS, SEG_OUTPUT_CHANNELS)
         .with_base_channels(options.base_channels)
         .with_levels(options.levels);
     let checkpoint = Checkpoint {
         dir: out.join(format!("{SEG_WEIGHTS}.checkpoint")),
     };
-    let optim = AdamWConfig::new()
-        .with_weight_decay(options.weight_decay)
-        .init();
-    let (mut net, mut optim, start) =
-        checkpoint.resume(resume, options, config.init(&device), optim)?;
-    for step in start..options.steps {
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            options.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-        );
-        let drawn: Vec<SegSample> = (0..options.batch_size)
+    let resumed = checkpoint.resume(resume, options, config.init(&device), run.optimizer())?;
+    let loss_at = |net: &SegNet, step: usize| {
+        let mut rng = ChaCha8Rng::seed_from_u64(run.step_seed(step));
+        let drawn: Vec<SegSample> = (0..run.batch_size)
             .map(|_| {
                 let s = &samples[rng.random_range(0..samples.len())];
                 if rng.random_bool(0.5) {
@@ -214,26 +190,24 @@ pub fn train_segmentation(
         let truth = truth_of(&refs, options, &device);
         let out_t = net.forward(stack_inputs(&inputs, options.levels, &device));
         let [loss, cross_entropy, offset] = seg_loss(out_t, &truth, options.offset_weight);
-        let scalar = |t: Tensor<1>| t.into_data().try_to_vec::<f32>().map_or(f32::NAN, |v| v[0]);
-        let value = finite_loss(&loss, step)?;
-        let grads = GradientsParams::from_grads(loss.backward(), &net);
-        net = optim.step(options.learning_rate_at(step), net, grads);
-        let done = step + 1;
-        let flow = progress(SegStepReport {
+        Ok((loss, (cross_entropy, offset)))
+    };
+    let scalar = |t: Tensor<1>| t.into_data().try_to_vec::<f32>().map_or(f32::NAN, |v| v[0]);
+    let report = |done, loss, (cross_entropy, offset)| {
+        progress(SegStepReport {
             step: StepReport {
                 step: done,
-                steps: options.steps,
-                loss: value,
+                steps: run.steps,
+                loss,
             },
             cross_entropy: scalar(cross_entropy),
             offset_cells: scalar(offset),
-        });
-        let at = (done, options.steps, options.checkpoint_every);
-        let stop = checkpoint_step(&checkpoint, at, flow, options, &net, &optim)?;
-        if stop {
-            return Ok(TrainEnd::Stopped { step: done });
-        }
-    }
+        })
+    };
+    let net = match optimize(run, resumed, &checkpoint, options, loss_at, report)? {
+        Ok(net) => net,
+        Err(step) => return Ok(TrainEnd::Stopped { step }),
+    };
     finish_run(
         WeightsPath::new(out, SEG_WEIGHTS),
         &config,
@@ -257,13 +231,17 @@ mod tests {
                 SegSample::from_image(&image_with(64, 32, &[(1, k % 3, [x, 8, x + 16, 28])]))
             })
             .collect::<Result<_, _>>()?;
+        let defaults = SegTrainOptions::default();
         let options = SegTrainOptions {
-            steps: 40,
-            batch_size: 2,
+            run: RunOptions {
+                steps: 40,
+                batch_size: 2,
+                checkpoint_every: 1000,
+                ..defaults.run
+            },
             base_channels: 8,
             levels: 2,
-            checkpoint_every: 1000,
-            ..SegTrainOptions::default()
+            ..defaults
         };
         let out = std::env::temp_dir().join(format!("clearbench-seg-{}", std::process::id()));
         let mut losses = Vec::new();

@@ -10,7 +10,6 @@ use std::ops::ControlFlow;
 use std::path::PathBuf;
 
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -26,7 +25,7 @@ use crate::models::nets::{DepthNet, DepthNetConfig, NormalNet, NormalNetConfig};
 use crate::models::stage1::{Stage1Config, Stage1Model};
 use crate::training::losses::{consistency_loss, depth_loss, normal_loss};
 use crate::training::run::{
-    Checkpoint, StepReport, TrainEnd, checkpoint_step, cosine_decay, finite_loss, write_options,
+    Checkpoint, RunOptions, Schedule, StepReport, TrainEnd, optimize, write_options,
 };
 
 /// Which network(s) a run trains.
@@ -57,20 +56,11 @@ impl TrainTarget {
 pub struct TrainOptions {
     /// What is trained.
     pub target: TrainTarget,
-    /// Optimizer steps. Default 3000.
-    pub steps: usize,
-    /// Patches per step. Default 8 (the paper's batch size).
-    pub batch_size: usize,
-    /// AdamW learning rate at the start. Default 1e-3 (the paper's).
-    pub learning_rate: f64,
-    /// Learning rate at the end of the cosine decay. Default 1e-4.
-    pub final_learning_rate: f64,
-    /// AdamW weight decay. Default 1e-4.
-    pub weight_decay: f32,
-    /// Seed of the initial weights and of every batch.
-    pub seed: u64,
-    /// Steps between checkpoints. Default 250.
-    pub checkpoint_every: usize,
+    /// The run: 3000 steps of 8 patches (the paper's batch size), a rate decaying from 1e-3
+    /// (the paper's) to 1e-4 along a half cosine, weight decay 1e-4, seed 0, a checkpoint
+    /// every 250 steps.
+    #[serde(flatten)]
+    pub run: RunOptions,
     /// Patch side, px. Default [`crate::PATCH_SIZE`].
     pub patch_size: usize,
     /// Weight of `L_con` in the consistency run. Default 1.
@@ -82,26 +72,20 @@ impl TrainOptions {
     pub fn new(target: TrainTarget) -> Self {
         Self {
             target,
-            steps: 3000,
-            batch_size: 8,
-            learning_rate: 1e-3,
-            final_learning_rate: 1e-4,
-            weight_decay: 1e-4,
-            seed: 0,
-            checkpoint_every: 250,
+            run: RunOptions {
+                steps: 3000,
+                batch_size: 8,
+                learning_rate: 1e-3,
+                schedule: Schedule::Cosine {
+                    final_learning_rate: 1e-4,
+                },
+                weight_decay: 1e-4,
+                seed: 0,
+                checkpoint_every: 250,
+            },
             patch_size: PATCH_SIZE,
             consistency_weight: 1.0,
         }
-    }
-
-    /// Cosine decay from `learning_rate` to `final_learning_rate`.
-    pub fn learning_rate_at(&self, step: usize) -> f64 {
-        cosine_decay(
-            self.learning_rate,
-            self.final_learning_rate,
-            step,
-            self.steps,
-        )
     }
 }
 
@@ -134,10 +118,9 @@ impl RunPaths {
 }
 
 /// The seeded batch of `step`.
-fn draw<'a>(samples: &'a [Sample], options: &TrainOptions, step: usize) -> Vec<Sample> {
-    let mut rng =
-        ChaCha8Rng::seed_from_u64(options.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    (0..options.batch_size)
+fn draw<'a>(samples: &'a [Sample], run: &RunOptions, step: usize) -> Vec<Sample> {
+    let mut rng = ChaCha8Rng::seed_from_u64(run.step_seed(step));
+    (0..run.batch_size)
         .map(|_| {
             let s: &'a Sample = &samples[rng.random_range(0..samples.len())];
             if rng.random_bool(0.5) {
@@ -168,7 +151,7 @@ fn run<C: burn::config::Config, M: Module>(
     device: &Device,
     progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
 ) -> Result<TrainEnd, PerceptionError> {
-    let mut model = trainee.model;
+    let model = trainee.model;
     if samples.is_empty() {
         return Err(PerceptionError::Invalid("no training samples".into()));
     }
@@ -178,30 +161,25 @@ fn run<C: burn::config::Config, M: Module>(
             .out
             .join(format!("{}.checkpoint", options.target.name())),
     };
-    let optim = AdamWConfig::new()
-        .with_weight_decay(options.weight_decay)
-        .init();
-    let (resumed, mut optim, start) = checkpoint.resume(paths.resume, options, model, optim)?;
-    model = resumed;
-    for step in start..options.steps {
-        let drawn = draw(samples, options, step);
+    let run = &options.run;
+    let resumed = checkpoint.resume(paths.resume, options, model, run.optimizer())?;
+    let loss_at = |model: &M, step: usize| {
+        let drawn = draw(samples, run, step);
         let refs: Vec<&Sample> = drawn.iter().collect();
         let (input, truth) = batch(&refs, device);
-        let loss = loss_of(&model, &input, &truth);
-        let value = finite_loss(&loss, step)?;
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(options.learning_rate_at(step), model, grads);
-        let done = step + 1;
-        let flow = progress(StepReport {
-            step: done,
-            steps: options.steps,
-            loss: value,
-        });
-        let at = (done, options.steps, options.checkpoint_every);
-        if checkpoint_step(&checkpoint, at, flow, options, &model, &optim)? {
-            return Ok(TrainEnd::Stopped { step: done });
-        }
-    }
+        Ok((loss_of(model, &input, &truth), ()))
+    };
+    let report = |step, loss, ()| {
+        progress(StepReport {
+            step,
+            steps: run.steps,
+            loss,
+        })
+    };
+    let model = match optimize(run, resumed, &checkpoint, options, loss_at, report)? {
+        Ok(model) => model,
+        Err(step) => return Ok(TrainEnd::Stopped { step }),
+    };
     let parameters = model.num_params();
     trainee.weights.save(trainee.config, model)?;
     Ok(TrainEnd::Finished {
@@ -219,7 +197,7 @@ pub fn train(
     progress: &mut dyn FnMut(StepReport) -> ControlFlow<()>,
 ) -> Result<TrainEnd, PerceptionError> {
     let device = compute_device().autodiff();
-    device.seed(options.seed);
+    device.seed(options.run.seed);
     let weights = WeightsPath::new(&paths.out, options.target.name());
     let standard = Stage1Config::standard(options.patch_size);
     let end = match options.target {
