@@ -106,8 +106,12 @@ pub fn run(command: Command) -> Result<(), TaskError> {
 /// The object split a command draws instances from.
 #[derive(Clone, Copy, ValueEnum)]
 pub enum SplitArg {
+    /// The 25 instances the perception models were trained on.
     Train,
+    /// The 8 held-out instances, ClearPose's size.
     Test,
+    /// 20 more unseen instances per category (the extended novel split).
+    Novel,
 }
 
 impl From<SplitArg> for Split {
@@ -115,6 +119,7 @@ impl From<SplitArg> for Split {
         match split {
             SplitArg::Train => Split::Train,
             SplitArg::Test => Split::Test,
+            SplitArg::Novel => Split::Novel,
         }
     }
 }

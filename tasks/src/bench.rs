@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_sim::objects::{Category, Split, library};
+use clearbench_sim::objects::{Category, Split, all_instances};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
@@ -306,7 +306,7 @@ fn check_options(options: &BenchOptions) -> Result<(), TaskError> {
 /// The episode list of `options` (every shard): per category, instances of the split in turn;
 /// pouring meets every bowl in turn; pick-and-place scenes hold 0–2 distractors besides.
 fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, TaskError> {
-    let instances = library();
+    let instances = all_instances();
     let pool_of = |category: Category| -> Vec<String> {
         instances
             .iter()

@@ -10,7 +10,7 @@ use clearbench_perception::data::dataset::{
     quantise_normal,
 };
 use clearbench_perception::{CATEGORY_NAMES, RgbdImage};
-use clearbench_sim::objects::{Category, Split, library};
+use clearbench_sim::objects::{Category, Split, all_instances};
 use clearbench_sim::render::{CameraSpec, DepthProfile, Frame, RenderScene, render};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -92,7 +92,10 @@ pub fn render_dataset_image(
 ) -> Result<(Frame, u64), TaskError> {
     let image_seed = crate::bench::episode_seed(seed, index);
     let mut rng = ChaCha8Rng::seed_from_u64(image_seed);
-    let mut candidates: Vec<_> = library().into_iter().filter(|o| o.split == split).collect();
+    let mut candidates: Vec<_> = all_instances()
+        .into_iter()
+        .filter(|o| o.split == split)
+        .collect();
     let count = rng.random_range(1..=4usize).min(candidates.len());
     let objects = (0..count)
         .map(|_| {
@@ -205,10 +208,7 @@ pub fn generate_dataset(options: &DatasetOptions) -> Result<DatasetReport, TaskE
     }
     let out = &options.out;
     fs::create_dir_all(out.join("images")).map_err(|e| output_error(out, e))?;
-    let split = match options.split {
-        Split::Train => "train",
-        Split::Test => "test",
-    };
+    let split = options.split.name();
     let profile = match options.profile {
         DepthProfile::L515 => "l515",
         DepthProfile::Ideal => "ideal",

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use clearbench_sim::objects::{Category, ObjectModel, Split, category_mean_size, library};
+use clearbench_sim::objects::{Category, ObjectModel, all_instances, category_mean_size};
 
 use crate::TaskError;
 
@@ -20,17 +20,14 @@ pub fn objects_table() -> String {
         "mass g",
         "volume ml"
     );
-    for spec in library() {
+    for spec in all_instances() {
         let o = ObjectModel::new(&spec);
         let [w, _, h] = o.size();
         out.push_str(&format!(
             "{:<14} {:<10} {:<6} {:<8} {:>5.2} {:>9.1} {:>9.1} {:>9.1} {:>10.0}\n",
             spec.name,
             spec.category.name(),
-            match spec.split {
-                Split::Train => "train",
-                Split::Test => "test",
-            },
+            spec.split.name(),
             format!("{:?}", spec.material).to_lowercase(),
             spec.material.ior(),
             w * 100.0,
@@ -58,7 +55,7 @@ pub fn export_meshes(dir: &Path) -> Result<usize, TaskError> {
     let io =
         |e: std::io::Error| TaskError::Output(format!("cannot write to {}: {e}", dir.display()));
     std::fs::create_dir_all(dir).map_err(io)?;
-    let specs = library();
+    let specs = all_instances();
     for spec in &specs {
         let o = ObjectModel::new(spec);
         std::fs::write(dir.join(format!("{}.obj", spec.name)), o.mesh.to_obj()).map_err(io)?;

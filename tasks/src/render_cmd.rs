@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use clearbench_robot::fetch::{HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK};
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_sim::objects::{Split, library};
+use clearbench_sim::objects::{Split, all_instances};
 use clearbench_sim::render::{CameraSpec, DepthProfile, Frame, RenderScene, render};
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
@@ -49,7 +49,7 @@ pub fn render_scene(options: &RenderOptions) -> Result<Frame, TaskError> {
             .chain([(HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD)]),
     )?;
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let mut candidates: Vec<_> = library()
+    let mut candidates: Vec<_> = all_instances()
         .into_iter()
         .filter(|o| o.split == options.split)
         .collect();

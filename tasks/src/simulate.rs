@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use clearbench_robot::fetch::TUCK;
 use clearbench_robot::{PackagePath, UrdfDocument};
-use clearbench_sim::objects::{Split, library};
+use clearbench_sim::objects::{Split, all_instances};
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
 
 use crate::TaskError;
@@ -79,7 +79,7 @@ pub fn simulate(options: &SimulateOptions) -> Result<SimulateReport, TaskError> 
             .configuration_from_named(options.joint_values.iter().map(|(n, v)| (n.as_str(), *v)))?
     };
     // Deterministic choice: one instance per category in turn, rotated by the seed.
-    let candidates: Vec<_> = library()
+    let candidates: Vec<_> = all_instances()
         .into_iter()
         .filter(|o| o.split == options.split)
         .collect();

@@ -40,14 +40,28 @@ impl Category {
     }
 }
 
-/// Which half of the library an instance belongs to.
+/// Which part of the library an instance belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Split {
     /// Seen by the perception models in training.
     Train,
-    /// Novel instances, for evaluation and the benchmarks.
+    /// Novel instances, for evaluation and the benchmarks: ClearPose's size (8).
     Test,
+    /// The extended novel split: [`NOVEL_PER_CATEGORY`] more unseen instances per category,
+    /// for generalisation measured over many objects ([`novel_library`]).
+    Novel,
+}
+
+impl Split {
+    /// `train`, `test` or `novel`, as the command line and the files spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Train => "train",
+            Self::Test => "test",
+            Self::Novel => "novel",
+        }
+    }
 }
 
 /// What an object is made of.
@@ -286,63 +300,92 @@ pub fn library() -> Vec<ObjectSpec> {
     let mut specs = Vec::new();
     for (category, n, n_test) in COUNTS {
         for k in 0..n {
-            let s = |dim| spread(k, dim);
-            let shape = match category {
-                Category::Bowl => {
-                    let rim_radius = lerp(0.05, 0.09, s(0));
-                    Shape::Bowl {
-                        rim_radius,
-                        height: (rim_radius * lerp(0.75, 1.0, s(1))).clamp(0.045, 0.08),
-                        foot_radius: rim_radius * lerp(0.35, 0.5, s(2)),
-                        wall: lerp(0.003, 0.004, s(3)),
-                        bottom: lerp(0.005, 0.007, s(4)),
-                    }
-                }
-                Category::WaterCup => {
-                    let rim_radius = lerp(0.03, 0.045, s(0));
-                    Shape::WaterCup {
-                        rim_radius,
-                        base_radius: rim_radius * lerp(0.75, 0.95, s(1)),
-                        height: lerp(0.08, 0.14, s(2)),
-                        wall: lerp(0.0025, 0.0035, s(3)),
-                        bottom: lerp(0.006, 0.012, s(4)),
-                    }
-                }
-                Category::WineCup => {
-                    let bowl_radius = lerp(0.0325, 0.045, s(0));
-                    let bowl_height = lerp(0.075, 0.1, s(1));
-                    Shape::WineCup {
-                        bowl_radius,
-                        rim_radius: bowl_radius * lerp(0.8, 0.95, s(2)),
-                        bowl_height,
-                        stem_radius: lerp(0.004, 0.005, s(3)),
-                        stem_height: lerp(0.055, 0.1, s(4)),
-                        foot_radius: lerp(0.03, 0.038, s(5)),
-                        foot_thickness: 0.005,
-                        wall: lerp(0.0025, 0.003, s(3)),
-                        bottom: 0.01,
-                    }
-                }
-            };
-            let material = if k % 3 == 2 {
-                Material::Plastic
+            let split = if k >= n - n_test {
+                Split::Test
             } else {
-                Material::Glass
+                Split::Train
             };
-            let green = lerp(0.94, 1.0, s(5));
-            specs.push(ObjectSpec {
-                name: format!("{}_{:02}", category.name(), k + 1),
-                category,
-                split: if k >= n - n_test {
-                    Split::Test
-                } else {
-                    Split::Train
-                },
-                material,
-                shape,
-                tint: [lerp(0.92, 1.0, s(4)), green, lerp(0.94, 1.0, s(2))],
-            });
+            specs.push(instance(category, k, split));
         }
     }
     specs
+}
+
+/// Unseen instances per category in the extended novel split.
+pub const NOVEL_PER_CATEGORY: usize = 20;
+
+/// The extended novel split: per category [`NOVEL_PER_CATEGORY`] instances from the same
+/// families, taking the low-discrepancy sequence on past the ClearPose-sized library (so
+/// `water_cup_12..31`, disjoint from train and test and spread over the same size ranges).
+pub fn novel_library() -> Vec<ObjectSpec> {
+    COUNTS
+        .iter()
+        .flat_map(|&(category, n, _)| {
+            (n..n + NOVEL_PER_CATEGORY).map(move |k| instance(category, k, Split::Novel))
+        })
+        .collect()
+}
+
+/// Every instance: [`library`] then [`novel_library`].
+pub fn all_instances() -> Vec<ObjectSpec> {
+    let mut all = library();
+    all.extend(novel_library());
+    all
+}
+
+/// Instance `k` (0-based) of `category`, in `split`: its parameters from the sequence's
+/// `k`-th point.
+fn instance(category: Category, k: usize, split: Split) -> ObjectSpec {
+    let s = |dim| spread(k, dim);
+    let shape = match category {
+        Category::Bowl => {
+            let rim_radius = lerp(0.05, 0.09, s(0));
+            Shape::Bowl {
+                rim_radius,
+                height: (rim_radius * lerp(0.75, 1.0, s(1))).clamp(0.045, 0.08),
+                foot_radius: rim_radius * lerp(0.35, 0.5, s(2)),
+                wall: lerp(0.003, 0.004, s(3)),
+                bottom: lerp(0.005, 0.007, s(4)),
+            }
+        }
+        Category::WaterCup => {
+            let rim_radius = lerp(0.03, 0.045, s(0));
+            Shape::WaterCup {
+                rim_radius,
+                base_radius: rim_radius * lerp(0.75, 0.95, s(1)),
+                height: lerp(0.08, 0.14, s(2)),
+                wall: lerp(0.0025, 0.0035, s(3)),
+                bottom: lerp(0.006, 0.012, s(4)),
+            }
+        }
+        Category::WineCup => {
+            let bowl_radius = lerp(0.0325, 0.045, s(0));
+            let bowl_height = lerp(0.075, 0.1, s(1));
+            Shape::WineCup {
+                bowl_radius,
+                rim_radius: bowl_radius * lerp(0.8, 0.95, s(2)),
+                bowl_height,
+                stem_radius: lerp(0.004, 0.005, s(3)),
+                stem_height: lerp(0.055, 0.1, s(4)),
+                foot_radius: lerp(0.03, 0.038, s(5)),
+                foot_thickness: 0.005,
+                wall: lerp(0.0025, 0.003, s(3)),
+                bottom: 0.01,
+            }
+        }
+    };
+    let material = if k % 3 == 2 {
+        Material::Plastic
+    } else {
+        Material::Glass
+    };
+    let green = lerp(0.94, 1.0, s(5));
+    ObjectSpec {
+        name: format!("{}_{:02}", category.name(), k + 1),
+        category,
+        split,
+        material,
+        shape,
+        tint: [lerp(0.92, 1.0, s(4)), green, lerp(0.94, 1.0, s(2))],
+    }
 }

@@ -5,7 +5,8 @@
 //! the canonical frame (z is the symmetry axis pointing up, origin at the centre of the 3D
 //! bounding box). The same parameters give byte-identical meshes.
 //!
-//! The library ([`library`]) holds 33 named instances split 25 train / 8 test like ClearPose;
+//! The library ([`library`]) holds 33 named instances split 25 train / 8 test like ClearPose,
+//! and [`novel_library`] 20 more unseen instances per category (the extended novel split);
 //! [`category_mean_size`] is the paper's `s_prior`, computed from the train instances.
 
 mod collider;
@@ -13,7 +14,10 @@ mod library;
 mod profile;
 
 pub use collider::{BoxPiece, DecompositionParams, convex_pieces};
-pub use library::{Category, Material, ObjectSpec, Shape, Split, library};
+pub use library::{
+    Category, Material, NOVEL_PER_CATEGORY, ObjectSpec, Shape, Split, all_instances, library,
+    novel_library,
+};
 pub use profile::{Profile, TriangleMesh, revolve};
 
 /// Angular resolution of the generated render meshes.
@@ -87,7 +91,7 @@ impl ObjectModel {
 
 /// Looks an instance up by name.
 pub fn find_object(name: &str) -> Option<ObjectSpec> {
-    library().into_iter().find(|o| o.name == name)
+    all_instances().into_iter().find(|o| o.name == name)
 }
 
 /// The mean 3D scale `[x, y, z]` of a category's train instances, m: TransNet's `s_prior`.
@@ -109,6 +113,55 @@ pub fn category_mean_size(category: Category) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_novel_split_is_unseen_spread_and_within_the_library_ranges() {
+        let novel = novel_library();
+        let known: Vec<String> = library().into_iter().map(|o| o.name).collect();
+        for category in [Category::Bowl, Category::WaterCup, Category::WineCup] {
+            let mine: Vec<&ObjectSpec> = novel.iter().filter(|o| o.category == category).collect();
+            assert_eq!(mine.len(), NOVEL_PER_CATEGORY);
+            let models: Vec<ObjectModel> = mine.iter().map(|o| ObjectModel::new(o)).collect();
+            let widths: Vec<f64> = models.iter().map(|m| m.size()[0]).collect();
+            let heights: Vec<f64> = models.iter().map(|m| m.size()[2]).collect();
+            let (w_range, h_range) = match category {
+                Category::Bowl => ((0.10, 0.18), (0.045, 0.08)),
+                Category::WaterCup => ((0.06, 0.09), (0.08, 0.14)),
+                Category::WineCup => ((0.065, 0.09), (0.14, 0.21)),
+            };
+            let span = |v: &[f64]| {
+                let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                (lo, hi)
+            };
+            let (w, h) = (span(&widths), span(&heights));
+            assert!(
+                w.0 >= w_range.0 - 1e-9 && w.1 <= w_range.1 + 1e-9,
+                "{category:?} {w:?}"
+            );
+            assert!(
+                h.0 >= h_range.0 - 1e-9 && h.1 <= h_range.1 + 1e-9,
+                "{category:?} {h:?}"
+            );
+            // Twenty points of the sequence cover most of each range.
+            let covers = |(lo, hi): (f64, f64), (a, b): (f64, f64)| hi - lo > 0.7 * (b - a);
+            assert!(covers(w, w_range), "{category:?} widths {w:?}");
+            for (spec, model) in mine.iter().zip(&models) {
+                assert_eq!(spec.split, Split::Novel);
+                assert!(
+                    !known.contains(&spec.name),
+                    "{} is in the library",
+                    spec.name
+                );
+                assert!(model.mesh.is_watertight(), "{}", spec.name);
+            }
+        }
+        assert_eq!(
+            find_object("water_cup_31").map(|o| o.split),
+            Some(Split::Novel)
+        );
+        assert_eq!(novel_library(), novel);
+    }
 
     #[test]
     fn library_has_the_documented_split_and_sizes() {

@@ -65,7 +65,7 @@ fn the_episode_list_cycles_instances_bowls_and_seeds() -> Result<(), TaskError> 
     let names: std::collections::BTreeSet<&str> =
         water.iter().map(|p| p.instance.as_str()).collect();
     // The test split's water cups, in turn.
-    let pool: Vec<String> = library()
+    let pool: Vec<String> = all_instances()
         .into_iter()
         .filter(|o| o.category == Category::WaterCup && o.split == Split::Test)
         .map(|o| o.name)
@@ -84,7 +84,7 @@ fn the_episode_list_cycles_instances_bowls_and_seeds() -> Result<(), TaskError> 
     })?;
     let bowls: std::collections::BTreeSet<&str> =
         pour.iter().filter_map(|p| p.bowl.as_deref()).collect();
-    let all_bowls = library()
+    let all_bowls = all_instances()
         .into_iter()
         .filter(|o| o.category == Category::Bowl && o.split == Split::Test)
         .count();
