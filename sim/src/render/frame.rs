@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::bvh::{Hit, Ray, TraversalStack};
 use super::camera::{CameraSpec, DepthProfile};
 use super::scene::{ObjectInfo, RenderScene, Surface};
-use super::sensor::{PixelRng, flying_pixels, sensor_depth};
+use super::sensor::{FirstSurface, PixelRng, flying_pixels, sensor_depth};
 use super::{
     EPS, GLASS_TRANSMISSION, MAX_BOUNCES, ShadowQuery, Tracer, background, bundle, to_srgb,
 };
@@ -347,23 +347,22 @@ impl RenderScene {
             };
             out.depth_gt[u] = gt as f32;
             out.normal[u] = [x_axis.dot(facing), y_axis.dot(facing), z_axis.dot(facing)];
-            if let Surface::Glass {
-                instance, category, ..
-            } = self.surfaces[self.surface_of[hit.triangle as usize] as usize]
-            {
-                out.instance[u] = instance;
-                out.category[u] = category;
-                out.transparent[u] = true;
-            }
-            let cos_i = (-ray.direction.dot(facing)).clamp(0.0, 1.0) as f64;
-            out.depth_raw[u] = sensor_depth(
-                profile,
-                out.transparent[u],
-                gt,
-                hits.opaque_depth[k] as f64,
-                cos_i,
-                &mut PixelRng::new(seed, k as u64),
-            );
+            let surface = match self.surfaces[self.surface_of[hit.triangle as usize] as usize] {
+                Surface::Opaque { .. } => FirstSurface::Opaque,
+                Surface::Glass {
+                    instance, category, ..
+                } => {
+                    out.instance[u] = instance;
+                    out.category[u] = category;
+                    out.transparent[u] = true;
+                    FirstSurface::Glass {
+                        cos_i: (-ray.direction.dot(facing)).clamp(0.0, 1.0) as f64,
+                        behind: hits.opaque_depth[k] as f64,
+                    }
+                }
+            };
+            let mut rng = PixelRng::new(seed, k as u64);
+            out.depth_raw[u] = sensor_depth(profile, surface, gt, &mut rng);
         }
         rays
     }

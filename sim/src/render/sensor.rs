@@ -90,28 +90,38 @@ pub(super) fn flying_pixels(v: usize, raw: &mut [f32], gt: &[f32], h: usize, see
     }
 }
 
-/// The raw depth, m, that `profile` reads at a pixel whose camera ray first meets a surface
-/// at true depth `gt` (glass or not), where `behind` is the depth of the first opaque surface
-/// along the ray (infinite if none) and `cos_i` the cosine of the ray's incidence on the
-/// surface. 0 is no return.
+/// What a pixel's camera ray first meets, as the sensor model needs it.
+pub(super) enum FirstSurface {
+    /// An opaque surface.
+    Opaque,
+    /// Glass, met at incidence cosine `cos_i`, with the first opaque surface behind it at
+    /// depth `behind`, m (infinite if none).
+    Glass {
+        /// Cosine of the ray's incidence on the glass.
+        cos_i: f64,
+        /// Depth of the first opaque surface along the ray, m.
+        behind: f64,
+    },
+}
+
+/// The raw depth, m, that `profile` reads at a pixel whose camera ray first meets `surface`
+/// at true depth `gt`. 0 is no return.
 pub(super) fn sensor_depth(
     profile: DepthProfile,
-    glass: bool,
+    surface: FirstSurface,
     gt: f64,
-    behind: f64,
-    cos_i: f64,
     rng: &mut PixelRng,
 ) -> f32 {
     let noisy = |z: f64, rng: &mut PixelRng| {
         let z = z + l515_sigma_m(z) * rng.gaussian();
         (round_half_away(z / L515_QUANTUM_M) * L515_QUANTUM_M).max(0.0)
     };
-    match (profile, glass) {
+    match (profile, surface) {
         (DepthProfile::Ideal, _) => gt as f32,
-        (DepthProfile::L515, false) if gt <= MAX_RANGE_M => noisy(gt, rng) as f32,
-        (DepthProfile::L515, false) => 0.0,
+        (DepthProfile::L515, FirstSurface::Opaque) if gt <= MAX_RANGE_M => noisy(gt, rng) as f32,
+        (DepthProfile::L515, FirstSurface::Opaque) => 0.0,
         // Pass-through reads the first opaque surface behind the glass.
-        (DepthProfile::L515, true) => {
+        (DepthProfile::L515, FirstSurface::Glass { cos_i, behind }) => {
             if rng.uniform() < L515_SPECULAR_PEAK * cos_i.powi(8) {
                 noisy(gt, rng) as f32
             } else if rng.uniform() < L515_PASS_THROUGH && behind.is_finite() {
