@@ -6,8 +6,6 @@ use std::path::Path;
 
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Tensor, TensorData};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::core::device::compute_device;
@@ -83,18 +81,7 @@ pub fn train_classifier(
     let resumed = checkpoint.resume(resume, options, config.init(&device), run.optimizer())?;
     let categories = CATEGORY_NAMES.len();
     let loss_at = |net: &CategoryNet, step: usize| {
-        let mut rng = ChaCha8Rng::seed_from_u64(run.step_seed(step));
-        let drawn: Vec<(Stage1Input, usize)> = (0..run.batch_size)
-            .map(|_| {
-                let (input, category) = &samples[rng.random_range(0..samples.len())];
-                let input = if rng.random_bool(0.5) {
-                    input.mirrored()
-                } else {
-                    input.clone()
-                };
-                (input, *category)
-            })
-            .collect();
+        let drawn = run.mirrored_batch(samples, step, |(input, c)| (input.mirrored(), *c));
         let refs: Vec<&Stage1Input> = drawn.iter().map(|d| &d.0).collect();
         let mut one_hot = vec![0.0f32; drawn.len() * categories];
         for (k, (_, c)) in drawn.iter().enumerate() {

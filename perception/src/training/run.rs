@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::Tensor;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -88,6 +90,27 @@ impl RunOptions {
     /// The seed of step `step`'s batch draws.
     pub fn step_seed(&self, step: usize) -> u64 {
         self.seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    }
+
+    /// Step `step`'s batch: `batch_size` samples drawn with replacement from the step's
+    /// generator, each mirrored (by `mirror`) with probability ½.
+    pub(crate) fn mirrored_batch<T: Clone>(
+        &self,
+        samples: &[T],
+        step: usize,
+        mirror: impl Fn(&T) -> T,
+    ) -> Vec<T> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.step_seed(step));
+        (0..self.batch_size)
+            .map(|_| {
+                let s = &samples[rng.random_range(0..samples.len())];
+                if rng.random_bool(0.5) {
+                    mirror(s)
+                } else {
+                    s.clone()
+                }
+            })
+            .collect()
     }
 
     /// The run's optimizer: AdamW with this weight decay.

@@ -11,8 +11,6 @@ use std::path::Path;
 
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::core::device::compute_device;
@@ -174,17 +172,7 @@ pub fn train_segmentation(
     };
     let resumed = checkpoint.resume(resume, options, config.init(&device), run.optimizer())?;
     let loss_at = |net: &SegNet, step: usize| {
-        let mut rng = ChaCha8Rng::seed_from_u64(run.step_seed(step));
-        let drawn: Vec<SegSample> = (0..run.batch_size)
-            .map(|_| {
-                let s = &samples[rng.random_range(0..samples.len())];
-                if rng.random_bool(0.5) {
-                    s.mirrored()
-                } else {
-                    s.clone()
-                }
-            })
-            .collect();
+        let drawn = run.mirrored_batch(samples, step, SegSample::mirrored);
         let refs: Vec<&SegSample> = drawn.iter().collect();
         let inputs: Vec<&SegInput> = drawn.iter().map(|s| &s.input).collect();
         let truth = truth_of(&refs, options, &device);

@@ -11,8 +11,6 @@ use std::path::PathBuf;
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::core::device::compute_device;
@@ -117,21 +115,6 @@ impl RunPaths {
     }
 }
 
-/// The seeded batch of `step`.
-fn draw<'a>(samples: &'a [Sample], run: &RunOptions, step: usize) -> Vec<Sample> {
-    let mut rng = ChaCha8Rng::seed_from_u64(run.step_seed(step));
-    (0..run.batch_size)
-        .map(|_| {
-            let s: &'a Sample = &samples[rng.random_range(0..samples.len())];
-            if rng.random_bool(0.5) {
-                s.mirrored()
-            } else {
-                s.clone()
-            }
-        })
-        .collect()
-}
-
 /// The loss of one batch for the model being trained.
 type LossFn<'a, M> = dyn Fn(&M, &Stage1Batch, &TruthBatch) -> Tensor<1> + 'a;
 
@@ -164,7 +147,7 @@ fn run<C: burn::config::Config, M: Module>(
     let run = &options.run;
     let resumed = checkpoint.resume(paths.resume, options, model, run.optimizer())?;
     let loss_at = |model: &M, step: usize| {
-        let drawn = draw(samples, run, step);
+        let drawn = run.mirrored_batch(samples, step, Sample::mirrored);
         let refs: Vec<&Sample> = drawn.iter().collect();
         let (input, truth) = batch(&refs, device);
         Ok((loss_of(model, &input, &truth), ()))
