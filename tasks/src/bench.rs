@@ -3,6 +3,7 @@
 
 use std::fs;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use clearbench_robot::{PackagePath, UrdfDocument};
@@ -12,7 +13,9 @@ use rayon::prelude::*;
 
 use crate::record::EpisodeLog;
 pub use crate::stats::Rate;
-use crate::{EpisodeOutcome, EpisodeRun, PoseSource, TaskError, pick_and_place, pour};
+use crate::{
+    EpisodeOutcome, EpisodeRun, ExternalEstimator, PoseSource, TaskError, pick_and_place, pour,
+};
 
 mod results;
 
@@ -62,6 +65,8 @@ pub struct BenchOptions {
     pub categories: Vec<Category>,
     /// Where the robot's pose estimates come from.
     pub pose_source: PoseSource,
+    /// The estimator of [`PoseSource::External`] (default none).
+    pub external: Option<Arc<dyn ExternalEstimator>>,
     /// The head camera's calibration error, drawn per episode (default 3 mm, 0.3°).
     pub calibration_error: crate::CalibrationError,
     /// Parallel episodes.
@@ -93,6 +98,7 @@ impl BenchOptions {
             seed: 0,
             categories: vec![Category::WaterCup, Category::WineCup],
             pose_source: PoseSource::Oracle,
+            external: None,
             calibration_error: crate::CalibrationError::default(),
             jobs: 1,
             split: Split::Test,
@@ -194,6 +200,7 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
     let run = serde_json::json!({
         "task": options.task,
         "pose_source": options.pose_source,
+        "estimator": options.external.as_ref().map(|e| e.name()),
         "calibration_error": options.calibration_error,
         "budget_secs": options.budget_secs,
         "split": options.split,
@@ -270,6 +277,7 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
         &options.categories,
     );
     document.shard = options.shard.map(|(k, n)| format!("{k}/{n}"));
+    document.estimator = options.external.as_ref().map(|e| e.name());
     let document = document.to_json();
     write_atomically(&options.out.join("results.json"), &document)?;
     Ok(document)
@@ -295,6 +303,7 @@ fn check_options(options: &BenchOptions) -> Result<(), TaskError> {
     crate::CalibrationError::new(c.translation_m, c.rotation_deg)?;
     EpisodeRun {
         pose_source: &options.pose_source,
+        external: options.external.as_deref(),
         calibration_error: c,
         budget_secs: options.budget_secs,
         log: &EpisodeLog::none(),
@@ -305,7 +314,7 @@ fn check_options(options: &BenchOptions) -> Result<(), TaskError> {
 
 /// The episode list of `options` (every shard): per category, instances of the split in turn;
 /// pouring meets every bowl in turn; pick-and-place scenes hold 0–2 distractors besides.
-fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, TaskError> {
+pub(crate) fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, TaskError> {
     let instances = all_instances();
     let pool_of = |category: Category| -> Vec<String> {
         instances
@@ -425,13 +434,13 @@ fn episode_result(
 }
 
 /// One episode of the list.
-struct Planned {
-    index: usize,
-    seed: u64,
-    category: Category,
-    instance: String,
-    bowl: Option<String>,
-    distractors: Vec<String>,
+pub(crate) struct Planned {
+    pub index: usize,
+    pub seed: u64,
+    pub category: Category,
+    pub instance: String,
+    pub bowl: Option<String>,
+    pub distractors: Vec<String>,
 }
 
 /// 0–2 distractors for a pick-and-place of `target`, drawn from `seed` among `pool`.
@@ -454,6 +463,7 @@ fn run_episode(
 ) -> Result<EpisodeOutcome, TaskError> {
     let run = EpisodeRun {
         pose_source: &options.pose_source,
+        external: options.external.as_deref(),
         calibration_error: options.calibration_error,
         budget_secs: options.budget_secs,
         log,

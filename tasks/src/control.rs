@@ -268,6 +268,29 @@ impl ArmController {
         Ok(ticks as f64 * STEPS_PER_TICK as f64 * TIMESTEP_SECS)
     }
 
+    /// One control tick driven from outside (a policy): the IK towards `target` if given,
+    /// else the commanded configuration as it is, then the world stepped through the tick.
+    pub fn advance(
+        &mut self,
+        world: &mut SimWorld,
+        target: Option<&Isometry3<f64>>,
+    ) -> Result<(), TaskError> {
+        if let Some(target) = target {
+            self.tick(target)?;
+        }
+        self.step(world)
+    }
+
+    /// Sets the commanded configuration of every joint but the fingers, which keep going
+    /// to the gripper's command.
+    pub fn set_arm_command(&mut self, q: &DVector<f64>) {
+        let fingers = self.fingers.map(|dof| self.q_command[dof]);
+        self.q_command.copy_from(q);
+        for (dof, value) in self.fingers.into_iter().zip(fingers) {
+            self.q_command[dof] = value;
+        }
+    }
+
     /// Sends the commanded configuration and steps the world through one control tick; a
     /// [`TaskError::Timeout`] once the world's time is past the budget.
     fn step(&mut self, world: &mut SimWorld) -> Result<(), TaskError> {

@@ -27,6 +27,7 @@ mod dataset_cmd;
 mod demo;
 mod episode;
 mod error;
+pub mod gym;
 mod objects_info;
 mod pose_cmd;
 pub mod record;
@@ -51,9 +52,9 @@ pub use dataset_cmd::{
 };
 pub use demo::{ReachResult, demo_reach};
 pub use episode::{
-    EpisodeOutcome, EpisodeProfile, EpisodeRun, EpisodeSeeds, ORACLE_MIN_PIXELS,
-    POUR_SPHERE_RADIUS_M, POUR_SPHERES, POUR_SUCCESS_FRACTION, PoseError, PoseSource, TARGET_IOU,
-    pick_and_place, pour,
+    EpisodeOutcome, EpisodeProfile, EpisodeRun, EpisodeSeeds, ExternalEstimator, LookOracle,
+    ORACLE_MIN_PIXELS, POUR_SPHERE_RADIUS_M, POUR_SPHERES, POUR_SUCCESS_FRACTION, PoseError,
+    PoseSource, TARGET_IOU, pick_and_place, pour,
 };
 pub use error::TaskError;
 pub use objects_info::{export_meshes, objects_table};

@@ -19,6 +19,9 @@ pub struct ResultsDocument {
     pub task: BenchTask,
     /// Where the detections came from.
     pub pose_source: PoseSource,
+    /// The name of the [`PoseSource::External`] estimator.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimator: Option<String>,
     /// The head camera's calibration error.
     pub calibration_error: crate::CalibrationError,
     /// Seed of the episode list.
@@ -111,6 +114,7 @@ impl ResultsDocument {
         Self {
             task,
             pose_source,
+            estimator: None,
             calibration_error,
             seed,
             shard: None,
@@ -135,6 +139,7 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
     }
     let mut episodes: Vec<EpisodeResult> = Vec::new();
     let mut header: Option<(BenchTask, PoseSource, crate::CalibrationError, u64)> = None;
+    let mut estimator = None;
     for dir in dirs {
         let path = dir.join("results.json");
         let text = fs::read_to_string(&path)
@@ -143,6 +148,7 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
             TaskError::Input(format!("{}: not a results file: {e}", path.display()))
         })?;
         let this = (doc.task, doc.pose_source, doc.calibration_error, doc.seed);
+        estimator = estimator.or(doc.estimator);
         match &header {
             None => header = Some(this),
             Some(h) if *h != this => {
@@ -163,15 +169,16 @@ pub fn merge_results(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value, 
     let mut categories: Vec<Category> = episodes.iter().map(|e| e.category).collect();
     categories.sort();
     categories.dedup();
-    let document = ResultsDocument::new(
+    let mut document = ResultsDocument::new(
         task,
         pose_source,
         calibration_error,
         seed,
         episodes,
         &categories,
-    )
-    .to_json();
+    );
+    document.estimator = estimator;
+    let document = document.to_json();
     fs::create_dir_all(out)
         .map_err(|e| TaskError::Output(format!("cannot write {}: {e}", out.display())))?;
     write_atomically(&out.join("results.json"), &document)?;

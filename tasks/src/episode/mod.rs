@@ -15,10 +15,14 @@ mod pour;
 mod runner;
 mod seeds;
 
-pub use perceive::{ORACLE_MIN_PIXELS, PoseSource, TARGET_IOU};
+pub use perceive::{ExternalEstimator, LookOracle, ORACLE_MIN_PIXELS, PoseSource, TARGET_IOU};
 pub use pick_place::pick_and_place;
 pub use pour::{POUR_SPHERE_RADIUS_M, POUR_SPHERES, POUR_SUCCESS_FRACTION, pour};
 pub use seeds::EpisodeSeeds;
+
+pub(crate) use pick_place::{pick_place_scene, place_check};
+pub(crate) use pour::{fill_cup, in_bowl, pour_scene};
+pub(crate) use runner::{Runner, lift_check};
 
 use clearbench_sim::PhysicsProfile;
 use clearbench_sim::objects::{ObjectModel, find_object};
@@ -122,6 +126,8 @@ impl EpisodeOutcome {
 pub struct EpisodeRun<'a> {
     /// Where the robot's detections come from.
     pub pose_source: &'a PoseSource,
+    /// The estimator of [`PoseSource::External`].
+    pub external: Option<&'a dyn ExternalEstimator>,
     /// The head camera's calibration error, drawn from the episode's seed.
     pub calibration_error: CalibrationError,
     /// Simulated time after which the episode fails with [`TaskError::Timeout`], s.
@@ -135,6 +141,7 @@ impl<'a> EpisodeRun<'a> {
     pub fn new(pose_source: &'a PoseSource) -> Self {
         Self {
             pose_source,
+            external: None,
             calibration_error: CalibrationError::default(),
             budget_secs: 60.0,
             log: &NO_LOG,
@@ -148,6 +155,11 @@ impl<'a> EpisodeRun<'a> {
                 "--budget-secs {}: expected a finite number of seconds > 0",
                 self.budget_secs
             )));
+        }
+        if *self.pose_source == PoseSource::External && self.external.is_none() {
+            return Err(TaskError::Usage(
+                "the external pose source needs an estimator".into(),
+            ));
         }
         self.pose_source.check()
     }

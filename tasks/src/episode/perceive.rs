@@ -62,6 +62,47 @@ pub enum PoseSource {
         #[serde(default = "truth_masks")]
         masks: Masks,
     },
+    /// Somebody else's estimator ([`ExternalEstimator`], e.g. a Python callable), given the
+    /// same observations; the run names it.
+    External,
+}
+
+/// An estimator from outside clearbench in the perception slot: it gets each look's
+/// [`Observation`] and returns its [`Detection`]s, under the same protocol as the built-in
+/// sources. An `Err` fails the episode with that reason.
+pub trait ExternalEstimator: Send + Sync + std::fmt::Debug {
+    /// Its name in tables and `results.json`.
+    fn name(&self) -> String;
+
+    /// The detections of `observation`. `look` offers the oracle's detections of the same
+    /// look, for diagnostics and for checking the protocol; an estimator that uses them is an
+    /// oracle and must say so in its name.
+    fn detect(
+        &self,
+        observation: &Observation,
+        look: &LookOracle,
+    ) -> Result<Vec<Detection>, String>;
+}
+
+/// The oracle's view of one look, offered to an [`ExternalEstimator`].
+pub struct LookOracle<'a> {
+    observation: &'a Observation,
+    truth: &'a LookTruth,
+    seeds: &'a EpisodeSeeds,
+    look: u64,
+}
+
+impl LookOracle<'_> {
+    /// What [`PoseSource::Oracle`] would detect in this look.
+    pub fn detections(&self) -> Vec<Detection> {
+        oracle_detections(
+            &PoseSource::Oracle,
+            self.observation,
+            self.truth,
+            self.seeds,
+            self.look,
+        )
+    }
 }
 
 /// The masks of results written before the choice was recorded.
@@ -81,6 +122,7 @@ impl PoseSource {
             PoseSource::NoisyOracle { .. } => "noisy oracle (truth of every object in view)".into(),
             PoseSource::Transnet { masks: m } => format!("transnet{}", masks(m)),
             PoseSource::Baseline { masks: m } => format!("baseline{}", masks(m)),
+            PoseSource::External => "external".into(),
         }
     }
 
@@ -111,7 +153,7 @@ impl PoseSource {
     fn camera_masks(&self) -> Option<Masks> {
         match *self {
             PoseSource::Transnet { masks } | PoseSource::Baseline { masks } => Some(masks),
-            PoseSource::Oracle | PoseSource::NoisyOracle { .. } => None,
+            PoseSource::Oracle | PoseSource::NoisyOracle { .. } | PoseSource::External => None,
         }
     }
 }
@@ -231,14 +273,31 @@ fn category_index(category: Category) -> usize {
         .unwrap_or(0)
 }
 
-/// The detections of `source` in look `look` of an episode.
+/// The detections of `source` (or of `external`, for [`PoseSource::External`]) in look `look`
+/// of an episode.
 pub(crate) fn detect(
     source: &PoseSource,
+    external: Option<&dyn ExternalEstimator>,
     observation: &Observation,
     truth: &LookTruth,
     seeds: &EpisodeSeeds,
     look: u64,
 ) -> Result<Vec<Detection>, TaskError> {
+    if *source == PoseSource::External {
+        let estimator = external.ok_or_else(|| {
+            TaskError::Usage("the external pose source needs an estimator".into())
+        })?;
+        let oracle = LookOracle {
+            observation,
+            truth,
+            seeds,
+            look,
+        };
+        let detections = estimator
+            .detect(observation, &oracle)
+            .map_err(|e| TaskError::Model(format!("{}: {e}", estimator.name())))?;
+        return check_external(&estimator.name(), observation, detections);
+    }
     match source.camera_masks() {
         None => Ok(oracle_detections(source, observation, truth, seeds, look)),
         Some(masks) => with_models(*source, |net| {
@@ -263,6 +322,32 @@ pub(crate) fn detect(
             })
         }),
     }
+}
+
+/// `detections` of the external estimator `name` if each is usable: finite pose and size, a
+/// known category, a score in [0, 1] and a mask of the observation's size.
+fn check_external(
+    name: &str,
+    observation: &Observation,
+    detections: Vec<Detection>,
+) -> Result<Vec<Detection>, TaskError> {
+    for (k, d) in detections.iter().enumerate() {
+        let bad = |what: String| TaskError::Model(format!("{name}: detection {k}: {what}"));
+        d.check().map_err(|e| bad(e.to_string()))?;
+        if !(0.0..=1.0).contains(&d.score) {
+            return Err(bad(format!("score {} is not in [0, 1]", d.score)));
+        }
+        if d.mask.width_px != observation.width_px || d.mask.pixels.len() != observation.pixels() {
+            return Err(bad(format!(
+                "mask of {} pixels, {} wide, for a {}x{} image",
+                d.mask.pixels.len(),
+                d.mask.width_px,
+                observation.width_px,
+                observation.height_px
+            )));
+        }
+    }
+    Ok(detections)
 }
 
 /// The oracles' detections: every object in view, its truth seen through the camera the

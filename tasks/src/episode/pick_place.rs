@@ -48,6 +48,21 @@ pub fn pick_and_place(
 ) -> Result<EpisodeOutcome, TaskError> {
     run.check()?;
     let seeds = EpisodeSeeds::new(seed);
+    let placements = pick_place_scene(instance, distractors, &seeds, place_xy)?;
+    let title = format!("pick-place {instance} seed {seed}");
+    let mut runner = Runner::new(doc, placements, seeds, run, &title)?;
+    let result = pick_and_place_in(&mut runner, instance, place_xy);
+    runner.conclude(result)
+}
+
+/// Where the objects of a pick-and-place of `instance` among `distractors` stand, drawn from
+/// the episode's layout stream, clear of `place_xy`.
+pub(crate) fn pick_place_scene(
+    instance: &str,
+    distractors: &[String],
+    seeds: &EpisodeSeeds,
+    place_xy: [f64; 2],
+) -> Result<Vec<ObjectPlacement>, TaskError> {
     let names: Vec<&str> = std::iter::once(instance)
         .chain(distractors.iter().map(String::as_str))
         .collect();
@@ -76,18 +91,45 @@ pub fn pick_and_place(
         Some(keep_clear),
         &mut seeds.layout(),
     );
-    let placements = names
+    Ok(names
         .iter()
         .zip(poses)
         .map(|(name, pose)| ObjectPlacement {
             instance: (*name).to_owned(),
             world_from_object: Some(pose),
         })
-        .collect();
-    let title = format!("pick-place {instance} seed {seed}");
-    let mut runner = Runner::new(doc, placements, seeds, run, &title)?;
-    let result = pick_and_place_in(&mut runner, instance, place_xy);
-    runner.conclude(result)
+        .collect())
+}
+
+/// The benchmark's check of a placed object (truth): upright (< 10°), within 3 cm of
+/// `place_xy` and resting on the table.
+pub(crate) fn place_check(
+    world: &clearbench_sim::SimWorld,
+    instance: &str,
+    place_xy: [f64; 2],
+    table_z: f64,
+) -> Result<PlaceCheck, TaskError> {
+    let placed = world.body_pose(instance)?;
+    let error_m = ((placed.translation.x - place_xy[0]).powi(2)
+        + (placed.translation.y - place_xy[1]).powi(2))
+    .sqrt();
+    let tilt_deg = tilt_deg(&placed);
+    let resting =
+        (placed.translation.z - world.objects()[instance].size()[2] / 2.0 - table_z).abs() < 0.01;
+    Ok(PlaceCheck {
+        success: tilt_deg < 10.0 && error_m < 0.03 && resting,
+        error_m,
+        tilt_deg,
+        resting,
+    })
+}
+
+/// What [`place_check`] found.
+pub(crate) struct PlaceCheck {
+    pub success: bool,
+    pub error_m: f64,
+    pub tilt_deg: f64,
+    pub resting: bool,
 }
 
 /// [`pick_and_place`] in its built runner.
@@ -158,15 +200,12 @@ fn pick_and_place_in(
         0.5,
     )?;
     // The success check: the simulator's truth.
-    let placed = world.body_pose(instance)?;
-    let target = Point3::new(place_xy[0], place_xy[1], table_z);
-    let error = ((placed.translation.x - target.x).powi(2)
-        + (placed.translation.y - target.y).powi(2))
-    .sqrt();
-    let tilt = tilt_deg(&placed);
-    let resting =
-        (placed.translation.z - world.objects()[instance].size()[2] / 2.0 - table_z).abs() < 0.01;
-    let place_success = tilt < 10.0 && error < 0.03 && resting;
+    let PlaceCheck {
+        success: place_success,
+        error_m: error,
+        tilt_deg: tilt,
+        resting,
+    } = place_check(world, instance, place_xy, table_z)?;
     Ok(EpisodeOutcome {
         pose_error,
         pick_success: true,

@@ -47,6 +47,20 @@ pub fn pour(
 ) -> Result<EpisodeOutcome, TaskError> {
     run.check()?;
     let seeds = EpisodeSeeds::new(seed);
+    let (placements, bowl_model) = pour_scene(cup, bowl, &seeds)?;
+    let title = format!("pour {cup} into {bowl} seed {seed}");
+    let mut runner = Runner::new(doc, placements, seeds, run, &title)?;
+    let result = pour_in(&mut runner, cup, bowl, &bowl_model);
+    runner.conclude(result)
+}
+
+/// Where the cup (on the robot's left) and the bowl (on its right) of a pouring episode
+/// stand, drawn from the episode's layout stream; and the bowl's model.
+pub(crate) fn pour_scene(
+    cup: &str,
+    bowl: &str,
+    seeds: &EpisodeSeeds,
+) -> Result<(Vec<ObjectPlacement>, ObjectModel), TaskError> {
     let mut models = models_of(&[cup, bowl])?.into_iter();
     let (Some(cup_model), Some(bowl_model)) = (models.next(), models.next()) else {
         unreachable!("models_of returns one model per name")
@@ -67,14 +81,28 @@ pub fn pour(
             world_from_object: Some(pose),
         })
         .collect();
-    let title = format!("pour {cup} into {bowl} seed {seed}");
-    let mut runner = Runner::new(doc, placements, seeds, run, &title)?;
-    let result = pour_in(&mut runner, cup, bowl, &bowl_model);
-    runner.conclude(result)
+    Ok((placements, bowl_model))
+}
+
+/// Lets the scene settle, fills `cup` with the water spheres and lets them settle; returns
+/// the spheres' names.
+pub(crate) fn fill_cup(runner: &mut Runner, cup: &str) -> Result<Vec<String>, TaskError> {
+    runner.settle(0.1)?;
+    let water = runner.world.add_liquid(
+        cup,
+        POUR_SPHERES,
+        POUR_SPHERE_RADIUS_M,
+        runner.seeds.liquid(),
+    )?;
+    if let Some(r) = runner.controller.recorder() {
+        r.add_water(&water, POUR_SPHERE_RADIUS_M, &mut runner.world);
+    }
+    runner.settle(0.6)?;
+    Ok(water)
 }
 
 /// The share of `water` inside the simulated `bowl` (the success check: truth).
-fn in_bowl(
+pub(crate) fn in_bowl(
     runner: &Runner,
     bowl: &str,
     bowl_model: &ObjectModel,
@@ -105,17 +133,7 @@ fn pour_in(
     bowl_model: &ObjectModel,
 ) -> Result<EpisodeOutcome, TaskError> {
     runner.event(EventLevel::Info, "phase: settle");
-    runner.settle(0.1)?;
-    let water = runner.world.add_liquid(
-        cup,
-        POUR_SPHERES,
-        POUR_SPHERE_RADIUS_M,
-        runner.seeds.liquid(),
-    )?;
-    if let Some(r) = runner.controller.recorder() {
-        r.add_water(&water, POUR_SPHERE_RADIUS_M, &mut runner.world);
-    }
-    runner.settle(0.6)?;
+    let water = fill_cup(runner, cup)?;
     runner.event(EventLevel::Info, "phase: perceive");
     let look = runner.look()?;
     let failed = |runner: &Runner, failure: String| -> Result<EpisodeOutcome, TaskError> {

@@ -1,7 +1,7 @@
 //! The episode runner: the world, the controller (which steps the world and then records each
 //! tick), the head camera and the pose source of one episode, and the phases both tasks share.
 
-use clearbench_perception::Detection;
+use clearbench_perception::{Detection, Observation};
 use clearbench_robot::fetch::{
     FINGER_FACE_INSET_M, GRIPPER_LINK, HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, IDLE_IN_TABLE_TASKS,
     READY, SHOULDER_PAN_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK,
@@ -15,14 +15,14 @@ use clearbench_robot::planning::{
 };
 use clearbench_robot::{RobotModel, UrdfDocument};
 use clearbench_sim::objects::Category;
-use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render};
+use clearbench_sim::render::{CameraSpec, DepthProfile, Frame, RenderScene, render};
 use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 use std::time::Instant;
 
 use super::perceive::{LookTruth, category_of, detect, observation_of};
 use super::seeds::EpisodeSeeds;
-use super::{EpisodeOutcome, EpisodeProfile, EpisodeRun, PoseError, PoseSource};
+use super::{EpisodeOutcome, EpisodeProfile, EpisodeRun, ExternalEstimator, PoseError, PoseSource};
 use crate::record::{EventLevel, LoggedBox, Recorder};
 use crate::{ArmController, GripHold, TaskError};
 
@@ -103,6 +103,7 @@ pub(crate) struct Runner<'a> {
     start: Isometry3<f64>,
     pub seeds: EpisodeSeeds,
     source: &'a PoseSource,
+    external: Option<&'a dyn ExternalEstimator>,
     /// `true_camera_from_believed`: the episode's calibration error.
     calibration: Isometry3<f64>,
     looks: u64,
@@ -164,6 +165,7 @@ impl<'a> Runner<'a> {
             start,
             seeds,
             source: run.pose_source,
+            external: run.external,
             calibration,
             looks: 0,
             started,
@@ -190,20 +192,17 @@ impl<'a> Runner<'a> {
 
     fn look_now(&mut self) -> Result<Look, TaskError> {
         let k = self.looks;
-        self.looks += 1;
-        let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
-        let scene = RenderScene::from_world(&mut self.world, self.seeds.scene())?;
-        let frame = render(
-            &scene,
-            &CameraSpec::default(),
-            &world_from_camera,
-            DepthProfile::L515,
-            self.seeds.sensor(k),
-        )?;
-        let time_secs = self.world.time_secs();
-        let observation = observation_of(&frame, world_from_camera * self.calibration, time_secs);
+        let (frame, observation) = self.observe(&CameraSpec::default())?;
+        let time_secs = observation.time_secs;
         let truth = LookTruth::of_frame(&frame);
-        let detections = detect(self.source, &observation, &truth, &self.seeds, k)?;
+        let detections = detect(
+            self.source,
+            self.external,
+            &observation,
+            &truth,
+            &self.seeds,
+            k,
+        )?;
         if let Some(r) = self.controller.recorder() {
             r.look(&frame, time_secs);
             let boxes: Vec<LoggedBox> = detections
@@ -219,6 +218,30 @@ impl<'a> Runner<'a> {
             r.boxes(&self.world, &boxes);
         }
         Ok(Look { detections, truth })
+    }
+
+    /// Looks taken so far.
+    pub fn looks(&self) -> u64 {
+        self.looks
+    }
+
+    /// Renders the head camera's `l515` frame with `camera` (the look's sensor noise drawn
+    /// from its own stream) and the observation the robot gets of it.
+    pub fn observe(&mut self, camera: &CameraSpec) -> Result<(Frame, Observation), TaskError> {
+        let k = self.looks;
+        self.looks += 1;
+        let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
+        let scene = RenderScene::from_world(&mut self.world, self.seeds.scene())?;
+        let frame = render(
+            &scene,
+            camera,
+            &world_from_camera,
+            DepthProfile::L515,
+            self.seeds.sensor(k),
+        )?;
+        let time_secs = self.world.time_secs();
+        let observation = observation_of(&frame, world_from_camera * self.calibration, time_secs);
+        Ok((frame, observation))
     }
 
     /// How far `detection` is from the truth of the simulated object `name` (scoring only).
@@ -384,17 +407,14 @@ impl<'a> Runner<'a> {
         )?;
         controller.follow(world, &hold(grasp.lift, HOLD_CHECK_SECS)?, 0.0)?;
         // The success check: the simulator's truth.
-        let lifted = world.body_pose(instance)?;
-        let bottom = lifted.translation.z - world.objects()[instance].size()[2] / 2.0;
-        let gripper = world.link_pose(GRIPPER_LINK)?;
-        let held = (gripper.translation.vector - lifted.translation.vector).norm() < 0.05;
-        if bottom - self.table_z >= 0.05 && held {
+        let (lifted, bottom_m, held) = lift_check(world, instance, self.table_z)?;
+        if bottom_m >= 0.05 && held {
             return Ok(None);
         }
         Ok(Some(PickFailure {
             failure: format!(
                 "pick: object bottom {:.1} cm above the table, {} the gripper",
-                (bottom - self.table_z) * 100.0,
+                bottom_m * 100.0,
                 if held { "in" } else { "not in" }
             ),
             tilt_deg: tilt_deg(&lifted),
@@ -426,6 +446,21 @@ impl Runner<'_> {
         }
         Ok(check)
     }
+}
+
+/// The pick's check (truth): the simulated object `instance`'s pose, its bottom's height
+/// above the table, m, and whether it is in the gripper (centres within 5 cm). A pick
+/// succeeds at ≥ 5 cm, held.
+pub(crate) fn lift_check(
+    world: &mut SimWorld,
+    instance: &str,
+    table_z: f64,
+) -> Result<(Isometry3<f64>, f64, bool), TaskError> {
+    let lifted = world.body_pose(instance)?;
+    let bottom = lifted.translation.z - world.objects()[instance].size()[2] / 2.0;
+    let gripper = world.link_pose(GRIPPER_LINK)?;
+    let held = (gripper.translation.vector - lifted.translation.vector).norm() < 0.05;
+    Ok((lifted, bottom - table_z, held))
 }
 
 /// Tilt of an object's symmetry axis from vertical, degrees.

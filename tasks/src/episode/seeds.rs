@@ -19,6 +19,7 @@ enum Stream {
     Calibration,
     Perception,
     Liquid,
+    Points,
 }
 
 impl EpisodeSeeds {
@@ -75,6 +76,11 @@ impl EpisodeSeeds {
     /// Where the water spheres start in a cup.
     pub fn liquid(&self) -> u64 {
         self.seed(Stream::Liquid, 0)
+    }
+
+    /// The points drawn from look `k`'s depth for a point-cloud observation.
+    pub fn points(&self, k: u64) -> ChaCha8Rng {
+        self.rng(Stream::Points, k)
     }
 }
 

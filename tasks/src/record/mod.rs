@@ -184,7 +184,7 @@ pub enum EventLevel {
 }
 
 /// A log format.
-pub trait Sink {
+pub trait Sink: Send + Sync {
     /// Logs what does not move, once, first.
     fn scene(&mut self, scene: &StaticScene) -> Result<(), String>;
     /// Logs a state sample.
