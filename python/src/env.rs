@@ -7,6 +7,7 @@ use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rayon::prelude::*;
 
 use crate::convert::{info_dict, observation_dict, stacked_dict};
 use crate::py_error;
@@ -190,7 +191,7 @@ impl Env {
     }
 }
 
-/// Environments stepped together, each in its own thread, with Gymnasium's next-step
+/// Environments stepped together in parallel (Rayon's threads, one per core), with Gymnasium's next-step
 /// autoreset: the step after an episode ends resets that environment (its action ignored).
 #[pyclass(module = "clearbench._native")]
 pub struct VecEnv {
@@ -276,20 +277,14 @@ impl VecEnv {
             )));
         }
         let envs = &mut self.envs;
-        let results = py.detach(|| {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = envs
-                    .iter_mut()
-                    .zip(&seeds)
-                    .map(|(env, seed)| {
-                        scope.spawn(move || -> Result<_, clearbench_tasks::TaskError> {
-                            let (obs, id) = env.reset(*seed, None)?;
-                            Ok((obs, id, env.progress()?))
-                        })
-                    })
-                    .collect();
-                handles.into_iter().map(join).collect::<Vec<_>>()
-            })
+        let results: Vec<_> = py.detach(|| {
+            envs.par_iter_mut()
+                .zip(&seeds)
+                .map(|(env, seed)| -> Result<_, clearbench_tasks::TaskError> {
+                    let (obs, id) = env.reset(*seed, None)?;
+                    Ok((obs, id, env.progress()?))
+                })
+                .collect()
         });
         let mut observations = Vec::with_capacity(n);
         let mut infos = Vec::with_capacity(n);
@@ -327,39 +322,35 @@ impl VecEnv {
         let actions = actions.as_array();
         let rows: Vec<Vec<f64>> = actions.outer_iter().map(|r| r.to_vec()).collect();
         let (envs, done) = (&mut self.envs, &self.done);
-        let results = py.detach(|| {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = envs
-                    .iter_mut()
-                    .zip(&rows)
-                    .zip(done)
-                    .map(|((env, action), &done)| {
-                        scope.spawn(move || -> Result<Part, clearbench_tasks::TaskError> {
-                            if done {
-                                let (observation, id) = env.reset(None, None)?;
-                                return Ok(Part {
-                                    observation,
-                                    reward: 0.0,
-                                    terminated: false,
-                                    truncated: false,
-                                    info: env.progress()?,
-                                    id: Some(id),
-                                });
-                            }
-                            let s = env.step(action)?;
-                            Ok(Part {
-                                observation: s.observation,
-                                reward: s.reward,
-                                terminated: s.terminated,
-                                truncated: s.truncated,
-                                info: s.info,
-                                id: None,
-                            })
+        let results: Vec<_> = py.detach(|| {
+            envs.par_iter_mut()
+                .zip(&rows)
+                .zip(done)
+                .map(
+                    |((env, action), &done)| -> Result<Part, clearbench_tasks::TaskError> {
+                        if done {
+                            let (observation, id) = env.reset(None, None)?;
+                            return Ok(Part {
+                                observation,
+                                reward: 0.0,
+                                terminated: false,
+                                truncated: false,
+                                info: env.progress()?,
+                                id: Some(id),
+                            });
+                        }
+                        let s = env.step(action)?;
+                        Ok(Part {
+                            observation: s.observation,
+                            reward: s.reward,
+                            terminated: s.terminated,
+                            truncated: s.truncated,
+                            info: s.info,
+                            id: None,
                         })
-                    })
-                    .collect();
-                handles.into_iter().map(join).collect::<Vec<_>>()
-            })
+                    },
+                )
+                .collect()
         });
         let mut observations = Vec::with_capacity(n);
         let (mut rewards, mut terminated, mut truncated, mut infos) =
@@ -390,15 +381,4 @@ impl VecEnv {
     fn num_envs(&self) -> usize {
         self.envs.len()
     }
-}
-
-/// The result of a scoped thread; a panic becomes an error.
-fn join<T>(
-    handle: std::thread::ScopedJoinHandle<'_, Result<T, clearbench_tasks::TaskError>>,
-) -> Result<T, clearbench_tasks::TaskError> {
-    handle.join().unwrap_or_else(|_| {
-        Err(clearbench_tasks::TaskError::Model(
-            "an environment panicked".into(),
-        ))
-    })
 }
