@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use clearbench_perception::{Detection, Observation};
-use clearbench_sim::objects::{Category, Split};
+use clearbench_sim::objects::Category;
 use clearbench_tasks::{
     BenchOptions, BenchTask, CalibrationError, ExternalEstimator, LookOracle, Masks, PoseSource,
 };
@@ -15,7 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 
 use crate::convert::{detection_dict, detections_from_py, estimator_observation};
-use crate::py_error;
+use crate::{parse_split, py_error};
 
 thread_local! {
     /// The oracle's detections of the look a [`PyEstimator`] is being called on, with the
@@ -155,16 +155,7 @@ pub fn bench(
                 "estimator: expected oracle, transnet, baseline or a callable",
             ));
         };
-    let split = match split {
-        "train" => Split::Train,
-        "test" => Split::Test,
-        "novel" => Split::Novel,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "split {split:?}: expected train, test or novel"
-            )));
-        }
-    };
+    let split = parse_split(split)?;
     let mut options = BenchOptions::new(task);
     if let Some(names) = objects {
         options.categories = names

@@ -1,7 +1,7 @@
 //! The step-wise environments for Python: one ([`Env`]) or a vector stepped in parallel
 //! threads ([`VecEnv`]).
 
-use clearbench_sim::objects::{Category, Split};
+use clearbench_sim::objects::Category;
 use clearbench_tasks::gym::{self, ControlMode, EnvOptions, EnvTask, ObsMode, StepInfo};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -10,59 +10,60 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use crate::convert::{info_dict, observation_dict, stacked_dict};
-use crate::py_error;
+use crate::{parse_split, py_error};
 
-/// The options of an environment from the Python keywords.
-#[allow(clippy::too_many_arguments, reason = "the environment's keywords")]
-fn options(
-    task: &str,
-    obs_mode: &str,
-    control_mode: &str,
-    image_scale: f64,
-    control_hz: f64,
-    max_steps: usize,
-    points: usize,
-    split: &str,
-    episodes: usize,
-    categories: Option<Vec<String>>,
-) -> PyResult<EnvOptions> {
+/// The options of an environment of `task` from the Python keywords (`obs_mode`,
+/// `control_mode`, `image_scale`, `control_hz`, `max_steps`, `points`, `split`, `episodes`,
+/// `categories`); an unknown keyword is a `ValueError`.
+fn options(task: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<EnvOptions> {
     let task = EnvTask::parse(task).map_err(py_error)?;
-    let split = match split {
-        "train" => Split::Train,
-        "test" => Split::Test,
-        "novel" => Split::Novel,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "split {split:?}: expected train, test or novel"
-            )));
+    let mut options = EnvOptions::new(task);
+    let Some(kwargs) = kwargs else {
+        return Ok(options);
+    };
+    for (key, value) in kwargs.iter() {
+        let key: String = key.extract()?;
+        let bad = |e: PyErr| PyValueError::new_err(format!("{key}: {}", e.value(value.py())));
+        match key.as_str() {
+            "obs_mode" => {
+                options.obs_mode =
+                    ObsMode::parse(&value.extract::<String>().map_err(bad)?).map_err(py_error)?;
+            }
+            "control_mode" => {
+                let name = value.extract::<String>().map_err(bad)?;
+                options.control_mode = ControlMode::parse(&name).map_err(py_error)?;
+            }
+            "image_scale" => options.image_scale = value.extract().map_err(bad)?,
+            "control_hz" => options.control_hz = value.extract().map_err(bad)?,
+            "max_steps" => options.max_steps = value.extract().map_err(bad)?,
+            "points" => options.points = value.extract().map_err(bad)?,
+            "episodes" => options.episodes = value.extract().map_err(bad)?,
+            "split" => options.split = parse_split(&value.extract::<String>().map_err(bad)?)?,
+            "categories" => {
+                if value.is_none() {
+                    continue;
+                }
+                let names: Vec<String> = value.extract().map_err(bad)?;
+                options.categories = names
+                    .iter()
+                    .map(|n| {
+                        Category::from_name(n).ok_or_else(|| {
+                            PyValueError::new_err(format!(
+                                "category {n:?}: expected bowl, water_cup or wine_cup"
+                            ))
+                        })
+                    })
+                    .collect::<PyResult<_>>()?;
+            }
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown keyword {key:?}: expected obs_mode, control_mode, image_scale, \
+                     control_hz, max_steps, points, split, episodes or categories"
+                )));
+            }
         }
-    };
-    let defaults = EnvOptions::new(task);
-    let categories = match categories {
-        None => defaults.categories.clone(),
-        Some(names) => names
-            .iter()
-            .map(|n| {
-                Category::from_name(n).ok_or_else(|| {
-                    PyValueError::new_err(format!(
-                        "category {n:?}: expected bowl, water_cup or wine_cup"
-                    ))
-                })
-            })
-            .collect::<PyResult<_>>()?,
-    };
-    Ok(EnvOptions {
-        obs_mode: ObsMode::parse(obs_mode).map_err(py_error)?,
-        control_mode: ControlMode::parse(control_mode).map_err(py_error)?,
-        image_scale,
-        control_hz,
-        max_steps,
-        points,
-        split,
-        episodes,
-        categories,
-        ..defaults
-    })
+    }
+    Ok(options)
 }
 
 /// One environment: see `clearbench_tasks::gym`.
@@ -77,36 +78,12 @@ type StepTuple<'py> = (Bound<'py, PyDict>, f64, bool, bool, Bound<'py, PyDict>);
 
 #[pymethods]
 impl Env {
+    /// An environment of `task` (`pick-place`, `pour` or `lift`); see [`options`] for
+    /// the keywords.
     #[new]
-    #[pyo3(signature = (task, obs_mode = "state", control_mode = "pd_ee_delta_pose",
-        image_scale = 1.0, control_hz = 20.0, max_steps = 400, points = 4096, split = "test",
-        episodes = 20, categories = None))]
-    #[allow(clippy::too_many_arguments, reason = "the environment's keywords")]
-    fn new(
-        py: Python<'_>,
-        task: &str,
-        obs_mode: &str,
-        control_mode: &str,
-        image_scale: f64,
-        control_hz: f64,
-        max_steps: usize,
-        points: usize,
-        split: &str,
-        episodes: usize,
-        categories: Option<Vec<String>>,
-    ) -> PyResult<Self> {
-        let options = options(
-            task,
-            obs_mode,
-            control_mode,
-            image_scale,
-            control_hz,
-            max_steps,
-            points,
-            split,
-            episodes,
-            categories,
-        )?;
+    #[pyo3(signature = (task, **kwargs))]
+    fn new(py: Python<'_>, task: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let options = options(task, kwargs)?;
         let inner = py.detach(|| gym::Env::new(options)).map_err(py_error)?;
         Ok(Self {
             inner,
@@ -212,40 +189,19 @@ struct Part {
 
 #[pymethods]
 impl VecEnv {
+    /// `num_envs` environments of `task`; the keywords as [`Env`]'s.
     #[new]
-    #[pyo3(signature = (num_envs, task, obs_mode = "state", control_mode = "pd_ee_delta_pose",
-        image_scale = 1.0, control_hz = 20.0, max_steps = 400, points = 4096, split = "test",
-        episodes = 20, categories = None))]
-    #[allow(clippy::too_many_arguments, reason = "the environment's keywords")]
+    #[pyo3(signature = (num_envs, task, **kwargs))]
     fn new(
         py: Python<'_>,
         num_envs: usize,
         task: &str,
-        obs_mode: &str,
-        control_mode: &str,
-        image_scale: f64,
-        control_hz: f64,
-        max_steps: usize,
-        points: usize,
-        split: &str,
-        episodes: usize,
-        categories: Option<Vec<String>>,
+        kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(PyValueError::new_err("num_envs 0: make at least one"));
         }
-        let options = options(
-            task,
-            obs_mode,
-            control_mode,
-            image_scale,
-            control_hz,
-            max_steps,
-            points,
-            split,
-            episodes,
-            categories,
-        )?;
+        let options = options(task, kwargs)?;
         let envs = py
             .detach(|| {
                 (0..num_envs)

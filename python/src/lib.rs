@@ -1,11 +1,11 @@
 //! `clearbench._native`: the Rust side of the Python package.
 //!
-//! - [`env`]: the step-wise environments ([`clearbench_tasks::gym::Env`]) one at a time and
+//! - `env`: the step-wise environments ([`clearbench_tasks::gym::Env`]) one at a time and
 //!   a vector of them stepped in parallel threads;
-//! - [`bench`]: the benchmark with a built-in pose source or a Python callable in the
+//! - `bench`: the benchmark with a built-in pose source or a Python callable in the
 //!   perception slot;
-//! - [`dataset`]: a clearbench dataset's images as NumPy arrays;
-//! - [`convert`]: observations and detections to and from NumPy.
+//! - `dataset`: a clearbench dataset's images as NumPy arrays;
+//! - `convert`: observations and detections to and from NumPy.
 //!
 //! Rust works with the GIL released. Errors are Python exceptions: `ValueError` for bad
 //! input, `RuntimeError` for the rest.
@@ -26,6 +26,17 @@ pub(crate) fn py_error(e: TaskError) -> PyErr {
         TaskError::Usage(_) | TaskError::Input(_) => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
+}
+
+/// A split by its name: `train`, `test` or `novel`.
+pub(crate) fn parse_split(name: &str) -> PyResult<clearbench_sim::objects::Split> {
+    use clearbench_sim::objects::Split;
+    [Split::Train, Split::Test, Split::Novel]
+        .into_iter()
+        .find(|s| s.name() == name)
+        .ok_or_else(|| {
+            PyValueError::new_err(format!("split {name:?}: expected train, test or novel"))
+        })
 }
 
 /// The module.
