@@ -5,6 +5,7 @@ from typing import Any, Callable, Iterable, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import TypedDict, Unpack
 
 CATEGORY_NAMES: list[str]
 CONTROL_RATE_HZ: float
@@ -12,20 +13,21 @@ CONTROL_RATE_HZ: float
 Observation = dict[str, npt.NDArray[Any]]
 Info = dict[str, Any]
 
+class EnvKeywords(TypedDict, total=False):
+    """The environments' keywords (defaults in brackets)."""
+
+    obs_mode: str  # state | rgbd | pointcloud [state]
+    control_mode: str  # pd_ee_delta_pose | pd_joint_pos [pd_ee_delta_pose]
+    image_scale: float  # of the 640x480 image [1.0]
+    control_hz: float  # steps per simulated second, a divisor of 120 [20]
+    max_steps: int  # steps before truncation [400]
+    points: int  # points of a pointcloud observation [4096]
+    split: str  # train | test | novel [test]
+    episodes: int  # episodes per category in the benchmark list [20]
+    categories: Optional[Sequence[str]]  # [water_cup, wine_cup]
+
 class Env:
-    def __init__(
-        self,
-        task: str,
-        obs_mode: str = "state",
-        control_mode: str = "pd_ee_delta_pose",
-        image_scale: float = 1.0,
-        control_hz: float = 20.0,
-        max_steps: int = 400,
-        points: int = 4096,
-        split: str = "test",
-        episodes: int = 20,
-        categories: Optional[Sequence[str]] = None,
-    ) -> None: ...
+    def __init__(self, task: str, **kwargs: Unpack[EnvKeywords]) -> None: ...
     def reset(
         self, seed: Optional[int] = None, episode: Optional[int] = None
     ) -> tuple[Observation, Info]: ...
@@ -46,20 +48,7 @@ class Env:
     def control_hz(self) -> float: ...
 
 class VecEnv:
-    def __init__(
-        self,
-        num_envs: int,
-        task: str,
-        obs_mode: str = "state",
-        control_mode: str = "pd_ee_delta_pose",
-        image_scale: float = 1.0,
-        control_hz: float = 20.0,
-        max_steps: int = 400,
-        points: int = 4096,
-        split: str = "test",
-        episodes: int = 20,
-        categories: Optional[Sequence[str]] = None,
-    ) -> None: ...
+    def __init__(self, num_envs: int, task: str, **kwargs: Unpack[EnvKeywords]) -> None: ...
     def reset(
         self, seeds: Optional[Sequence[Optional[int]]] = None
     ) -> tuple[Observation, list[Info]]: ...
