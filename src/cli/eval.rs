@@ -4,6 +4,8 @@
 use std::path::PathBuf;
 
 use clap::ValueEnum;
+use clearbench_perception::data::dataset::DatasetInfo;
+use clearbench_perception::evaluation::{PredictionsFile, score_predictions};
 use clearbench_tasks::{
     Masks, TaskError, Trial, default_baseline_weights, default_pose_weights,
     default_segmentation_weights, default_stage1_weights, eval_depth, eval_pose, eval_segmentation,
@@ -146,19 +148,45 @@ pub struct PoseArgs {
     /// Seed of the point sampling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also write the per-object estimates to this file (the `clearbench-pose-predictions`
+    /// format, see the README).
+    #[arg(long, value_name = "FILE")]
+    export: Option<PathBuf>,
+    /// Score the predictions in this file against --data instead of running a method.
+    #[arg(long, value_name = "FILE", conflicts_with = "export")]
+    predictions: Option<PathBuf>,
 }
 
 impl PoseArgs {
     /// Whether the run reads any of the shipped weights.
     pub fn reads_shipped_assets(&self) -> bool {
+        self.predictions.is_none() && self.reads_weights()
+    }
+
+    fn reads_weights(&self) -> bool {
         (self.weights.is_none() && self.method.trial().is_none())
             || self.stage1.is_none()
             || (self.masks == MasksArg::Predicted && self.segmentation.is_none())
     }
 }
 
-/// Scores stage 2 and prints Tables 1–3.
+/// Scores stage 2 (or a predictions file) and prints Tables 1–3.
 pub fn pose(args: PoseArgs) -> Result<(), TaskError> {
+    if let Some(file) = &args.predictions {
+        let predictions = PredictionsFile::read(file)?;
+        let evaluation = score_predictions(&args.data, &predictions)?;
+        let info = DatasetInfo::read(&args.data)?;
+        let method = format!("predictions {}", file.display());
+        if args.json {
+            println!("{:#}", pose_json(&evaluation, &method, "the method's"));
+        } else {
+            print!(
+                "{}",
+                pose_table(&evaluation, &method, "the method's", info.images)
+            );
+        }
+        return Ok(());
+    }
     let masks: Masks = args.masks.into();
     let trial = args.method.trial().map(Trial::get).transpose()?;
     let weights = args.weights.unwrap_or_else(|| match args.method.trial() {
@@ -171,7 +199,7 @@ pub fn pose(args: PoseArgs) -> Result<(), TaskError> {
         args.segmentation
             .unwrap_or_else(default_segmentation_weights)
     });
-    let (evaluation, info) = eval_pose(
+    let (evaluation, info, predictions) = eval_pose(
         &args.data,
         &weights,
         &stage1,
@@ -180,6 +208,9 @@ pub fn pose(args: PoseArgs) -> Result<(), TaskError> {
         matches!(args.refine, RefineArg::Silhouette),
         args.seed,
     )?;
+    if let Some(path) = &args.export {
+        predictions.write(path)?;
+    }
     let method = args.method.name();
     if args.json {
         println!("{:#}", pose_json(&evaluation, &method, masks.name()));

@@ -4,7 +4,9 @@
 use std::path::Path;
 
 use clearbench_perception::data::PoseSample;
-use clearbench_perception::evaluation::{PoseEvaluation, PoseScores, evaluate_pose_per_category};
+use clearbench_perception::evaluation::{
+    PoseEvaluation, PoseScores, PredictionsFile, estimate_pose_per_category, score_estimates,
+};
 use clearbench_perception::inference::Segmenter;
 use clearbench_perception::inference::{load_consistency, load_separate};
 use clearbench_perception::inference::{
@@ -279,7 +281,8 @@ fn fit_stage2(
 /// shared model, or with `trial` that trial's (per category from `weights/CATEGORY/`, and
 /// its stage 1). With `segmentation` (weights folder), objects are cut out by predicted
 /// masks and those not found count as misses. With `refine`, estimates are refined by their
-/// silhouettes where the weights are calibrated for it.
+/// silhouettes where the weights are calibrated for it. Also returns the estimates as a
+/// predictions file (`eval-pose --export`).
 #[allow(
     clippy::too_many_arguments,
     reason = "the evaluation's independent choices"
@@ -292,7 +295,7 @@ pub fn eval_pose(
     segmentation: Option<&Path>,
     refine: bool,
     seed: u64,
-) -> Result<(PoseEvaluation, DatasetInfo), TaskError> {
+) -> Result<(PoseEvaluation, DatasetInfo, PredictionsFile), TaskError> {
     let device = clearbench_perception::core::compute_device();
     let segmenter = segmentation
         .map(|dir| Segmenter::load(dir, &device))
@@ -315,9 +318,11 @@ pub fn eval_pose(
         );
     }
     let stage2_of = |category: usize| &models[category.min(models.len() - 1)];
+    let estimates = estimate_pose_per_category(&stage2_of, &samples, refine, seed, &device)?;
     Ok((
-        evaluate_pose_per_category(&stage2_of, &samples, &missed, refine, seed, &device)?,
+        score_estimates(&samples, &estimates, &missed),
         info,
+        PredictionsFile::of_estimates(&samples, &estimates),
     ))
 }
 

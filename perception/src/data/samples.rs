@@ -72,7 +72,7 @@ pub(crate) fn per_object<T: Send>(
     dir: &Path,
     size: usize,
     on_image: &(dyn Fn() + Sync),
-    prepare: impl Fn(&ObjectAnnotation, &Patch) -> Result<T, PerceptionError> + Sync,
+    prepare: impl Fn(usize, &ObjectAnnotation, &Patch) -> Result<T, PerceptionError> + Sync,
 ) -> Result<(DatasetInfo, Vec<T>, usize), PerceptionError> {
     let info = DatasetInfo::read(dir)?;
     let per_image: Vec<Result<(Vec<T>, usize), PerceptionError>> = (0..info.images)
@@ -87,7 +87,9 @@ pub(crate) fn per_object<T: Send>(
                     skipped += 1;
                     continue;
                 }
-                match Patch::of_object(&image, object.id, size).and_then(|p| prepare(object, &p)) {
+                match Patch::of_object(&image, object.id, size)
+                    .and_then(|p| prepare(index, object, &p))
+                {
                     Ok(item) => made.push(item),
                     Err(_) => skipped += 1,
                 }
@@ -112,7 +114,8 @@ pub fn load_samples(
     size: usize,
     on_image: &(dyn Fn() + Sync),
 ) -> Result<LoadedSamples, PerceptionError> {
-    let (info, samples, skipped) = per_object(dir, size, on_image, |_, p| Sample::from_patch(p))?;
+    let (info, samples, skipped) =
+        per_object(dir, size, on_image, |_, _, p| Sample::from_patch(p))?;
     Ok(LoadedSamples {
         info,
         samples,
@@ -181,6 +184,10 @@ pub struct PoseSample {
     pub seen_as: usize,
     /// Instance name.
     pub instance: String,
+    /// The image the object is in: its index in the dataset.
+    pub image: usize,
+    /// The object's id in the image's `instance.png`.
+    pub object_id: u8,
     /// True pose in the camera frame.
     pub camera_from_object: Isometry3<f64>,
     /// True 3D scale, m.

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use burn::tensor::Device;
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -57,14 +57,29 @@ pub struct PoseError {
 
 /// The errors of `estimate` against the truth of `sample`.
 pub fn pose_error(estimate: &PoseEstimate, sample: &PoseSample) -> PoseError {
-    let symmetric = SYMMETRIC[sample.category];
+    box_pose_error(
+        sample.category,
+        (&estimate.camera_from_object, estimate.size_m),
+        (&sample.camera_from_object, Vector3::from(sample.size_m)),
+    )
+}
+
+/// The error of an estimated box `(camera_from_object, size_m)` of an object of `category`
+/// against its true box: 3D IoU (about the symmetry axis for the symmetric categories), the
+/// rotation error (of the symmetry axis alone for those) and the translation error.
+pub fn box_pose_error(
+    category: usize,
+    (est_pose, est_size): (&Isometry3<f64>, Vector3<f64>),
+    (true_pose, true_size): (&Isometry3<f64>, Vector3<f64>),
+) -> PoseError {
+    let symmetric = SYMMETRIC[category];
     let est = OrientedBox {
-        world_from_box: estimate.camera_from_object,
-        size_m: estimate.size_m,
+        world_from_box: *est_pose,
+        size_m: est_size,
     };
     let truth = OrientedBox {
-        world_from_box: sample.camera_from_object,
-        size_m: Vector3::from(sample.size_m),
+        world_from_box: *true_pose,
+        size_m: true_size,
     };
     PoseError {
         iou: if symmetric {
@@ -72,14 +87,8 @@ pub fn pose_error(estimate: &PoseEstimate, sample: &PoseSample) -> PoseError {
         } else {
             iou_3d(&est, &truth)
         },
-        rotation_deg: rotation_error_deg(
-            &estimate.camera_from_object.rotation,
-            &sample.camera_from_object.rotation,
-            symmetric,
-        ),
-        translation_m: (estimate.camera_from_object.translation.vector
-            - sample.camera_from_object.translation.vector)
-            .norm(),
+        rotation_deg: rotation_error_deg(&est_pose.rotation, &true_pose.rotation, symmetric),
+        translation_m: (est_pose.translation.vector - true_pose.translation.vector).norm(),
     }
 }
 
@@ -142,8 +151,21 @@ pub fn evaluate_pose_per_category<'a>(
     seed: u64,
     device: &Device,
 ) -> Result<PoseEvaluation, PerceptionError> {
+    let estimates = estimate_pose_per_category(stage2_of, samples, refine, seed, device)?;
+    Ok(score_estimates(samples, &estimates, missed))
+}
+
+/// The estimates of [`evaluate_pose_per_category`], one per sample (`None` where the point
+/// sampling or the network failed), in the samples' order.
+pub fn estimate_pose_per_category<'a>(
+    stage2_of: &dyn Fn(usize) -> &'a Stage2,
+    samples: &[PoseSample],
+    refine: bool,
+    seed: u64,
+    device: &Device,
+) -> Result<Vec<Option<PoseEstimate>>, PerceptionError> {
     let points = stage2_of(0).config.points;
-    let mut errors: Vec<Option<PoseError>> = Vec::with_capacity(samples.len());
+    let mut all: Vec<Option<PoseEstimate>> = Vec::with_capacity(samples.len());
     for (k, chunk) in samples.chunks(64).enumerate() {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ k as u64);
         let mut clouds = Vec::new();
@@ -156,7 +178,7 @@ pub fn evaluate_pose_per_category<'a>(
                 index.push(j);
             }
         }
-        let mut chunk_errors = vec![None; chunk.len()];
+        let mut chunk_estimates = vec![None; chunk.len()];
         for category in 0..CATEGORIES {
             let of: Vec<usize> = (0..index.len())
                 .filter(|&i| chunk[index[i]].seen_as == category)
@@ -170,27 +192,46 @@ pub fn evaluate_pose_per_category<'a>(
             for (&i, estimate) in of.iter().zip(estimates) {
                 if let Ok(e) = estimate {
                     let sample = &chunk[index[i]];
-                    let e = if refine {
+                    chunk_estimates[index[i]] = Some(if refine {
                         refine_with(&model.config, e, &sample.input.silhouette)
                     } else {
                         e
-                    };
-                    chunk_errors[index[i]] = Some(pose_error(&e, sample));
+                    });
                 }
             }
         }
-        errors.extend(chunk_errors);
+        all.extend(chunk_estimates);
     }
+    Ok(all)
+}
+
+/// The scores of `estimates` of `samples` (in their order), `missed[c]` objects of
+/// category `c` counting as objects without an estimate.
+pub fn score_estimates(
+    samples: &[PoseSample],
+    estimates: &[Option<PoseEstimate>],
+    missed: &[usize; CATEGORIES],
+) -> PoseEvaluation {
+    let objects: Vec<(usize, Option<PoseError>)> = samples
+        .iter()
+        .zip(estimates)
+        .map(|(s, e)| (s.category, e.as_ref().map(|e| pose_error(e, s))))
+        .chain((0..CATEGORIES).flat_map(|c| std::iter::repeat_n((c, None), missed[c])))
+        .collect();
+    evaluation_of(&objects)
+}
+
+/// The scores of `(category, error)` per object, `None` for an object without an estimate:
+/// per category, the mean of the categories, the failures and the median errors.
+pub fn evaluation_of(objects: &[(usize, Option<PoseError>)]) -> PoseEvaluation {
     let mut per_category = BTreeMap::new();
     let mut sums = PoseScores::default();
     let mut categories = 0;
     for (c, name) in CATEGORY_NAMES.iter().enumerate() {
-        let of: Vec<Option<PoseError>> = samples
+        let of: Vec<Option<PoseError>> = objects
             .iter()
-            .zip(&errors)
-            .filter(|(s, _)| s.category == c)
+            .filter(|(category, _)| *category == c)
             .map(|(_, e)| *e)
-            .chain(std::iter::repeat_n(None, missed[c]))
             .collect();
         if of.is_empty() {
             continue;
@@ -213,19 +254,20 @@ pub fn evaluate_pose_per_category<'a>(
         deg5cm5: sums.deg5cm5 / k,
         deg10cm5: sums.deg10cm5 / k,
         deg10cm10: sums.deg10cm10 / k,
-        count: samples.len() + missed.iter().sum::<usize>(),
+        count: objects.len(),
     };
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
-    Ok(PoseEvaluation {
+    let errors: Vec<&PoseError> = objects.iter().filter_map(|(_, e)| e.as_ref()).collect();
+    PoseEvaluation {
         per_category,
         mean,
-        failures: errors.iter().filter(|e| e.is_none()).count() + missed.iter().sum::<usize>(),
-        median_translation_m: median(errors.iter().flatten().map(|e| e.translation_m).collect()),
-        median_rotation_deg: median(errors.iter().flatten().map(|e| e.rotation_deg).collect()),
-    })
+        failures: objects.len() - errors.len(),
+        median_translation_m: median(errors.iter().map(|e| e.translation_m).collect()),
+        median_rotation_deg: median(errors.iter().map(|e| e.rotation_deg).collect()),
+    }
 }
 
 #[cfg(test)]

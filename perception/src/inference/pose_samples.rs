@@ -26,7 +26,7 @@ pub fn load_pose_samples(
     on_image: &(dyn Fn() + Sync),
 ) -> Result<(DatasetInfo, Vec<PoseSample>, usize), PerceptionError> {
     let (info, mut views, skipped) =
-        per_object(dir, stage1.config.patch_size, on_image, |o, p| {
+        per_object(dir, stage1.config.patch_size, on_image, |image, o, p| {
             let category = o.category_index()?;
             Ok(PoseSample {
                 input: Stage1Input::from_patch(p)?,
@@ -37,6 +37,8 @@ pub fn load_pose_samples(
                 category,
                 seen_as: category,
                 instance: o.instance.clone(),
+                image,
+                object_id: o.id,
                 camera_from_object: o.camera_from_object.isometry(),
                 size_m: o.scale,
             })
@@ -95,6 +97,8 @@ pub fn predicted_samples(
                 category: *category,
                 seen_as: predicted[p].category,
                 instance: object.instance.clone(),
+                image: image.meta.index,
+                object_id: object.id,
                 camera_from_object: object.camera_from_object.isometry(),
                 size_m: object.scale,
             })

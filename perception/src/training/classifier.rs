@@ -51,7 +51,7 @@ pub fn load_classifier_samples(
     dir: &Path,
     on_image: &(dyn Fn() + Sync),
 ) -> Result<Vec<(Stage1Input, usize)>, PerceptionError> {
-    let (_, samples, _) = per_object(dir, CLASSIFIER_PATCH, on_image, |o, p| {
+    let (_, samples, _) = per_object(dir, CLASSIFIER_PATCH, on_image, |_, o, p| {
         Ok((Stage1Input::from_patch(p)?, o.category_index()?))
     })?;
     Ok(samples)
