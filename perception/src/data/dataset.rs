@@ -139,6 +139,21 @@ pub struct ImageMeta {
     pub objects: Vec<ObjectAnnotation>,
 }
 
+impl ImageMeta {
+    /// Reads the `meta.json` of the image in `dir` (its annotations without its pixels).
+    pub fn read(dir: &Path) -> Result<Self, PerceptionError> {
+        let path = dir.join("meta.json");
+        let text = fs::read_to_string(&path).map_err(|source| PerceptionError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
+            path,
+            reason: e.to_string(),
+        })
+    }
+}
+
 /// `dataset.json`: what a dataset folder holds.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DatasetInfo {
@@ -387,15 +402,7 @@ impl RgbdImage {
 
     /// Reads the image in `dir`, checking every file against `meta.json`.
     pub fn read(dir: &Path) -> Result<Self, PerceptionError> {
-        let path = dir.join("meta.json");
-        let text = fs::read_to_string(&path).map_err(|source| PerceptionError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        let meta: ImageMeta = serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
+        let meta = ImageMeta::read(dir)?;
         let size = (meta.width, meta.height);
         let grey8 = |name: &str| {
             read_png(

@@ -179,15 +179,7 @@ pub fn score_predictions(
         .collect();
     let mut objects = Vec::new();
     for index in 0..info.images {
-        let path = DatasetInfo::image_dir(data, index).join("meta.json");
-        let text = fs::read_to_string(&path).map_err(|source| PerceptionError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        let meta: ImageMeta = serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
+        let meta = ImageMeta::read(&DatasetInfo::image_dir(data, index))?;
         for o in meta
             .objects
             .iter()
