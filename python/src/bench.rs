@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use clearbench_perception::{Detection, Observation};
-use clearbench_sim::objects::Category;
 use clearbench_tasks::{
     BenchOptions, BenchTask, CalibrationError, ExternalEstimator, LookOracle, Masks, PoseSource,
 };
@@ -15,7 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 
 use crate::convert::{detection_dict, detections_from_py, estimator_observation};
-use crate::{parse_split, py_error};
+use crate::{parse_categories, parse_split, py_error};
 
 thread_local! {
     /// The oracle's detections of the look a [`PyEstimator`] is being called on, with the
@@ -158,14 +157,7 @@ pub fn bench(
     let split = parse_split(split)?;
     let mut options = BenchOptions::new(task);
     if let Some(names) = objects {
-        options.categories = names
-            .iter()
-            .map(|n| {
-                Category::from_name(n).ok_or_else(|| {
-                    PyValueError::new_err(format!("objects: unknown category {n:?}"))
-                })
-            })
-            .collect::<PyResult<_>>()?;
+        options.categories = parse_categories(&names)?;
     }
     let options = BenchOptions {
         episodes,

@@ -1,8 +1,9 @@
 //! Observations and detections to and from NumPy arrays and Python dicts.
 
+use clearbench_perception::core::pose_geometry::rigid_transform;
 use clearbench_perception::{CATEGORY_NAMES, Detection, Mask, Observation};
 use clearbench_tasks::gym::{EnvObservation, StepInfo};
-use nalgebra::{Isometry3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -191,19 +192,8 @@ fn pose_matrix(value: &Bound<'_, PyAny>, key: &str) -> PyResult<Isometry3<f64>> 
     if rows.len() != 4 || rows.iter().any(|r| r.len() != 4) {
         return Err(bad(key, "expected a 4x4 matrix"));
     }
-    let m = Matrix4::from_fn(|r, c| rows[r][c]);
-    if m.iter().any(|v| !v.is_finite()) {
-        return Err(bad(key, "not finite"));
-    }
-    let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into();
-    if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() < 0.0 {
-        return Err(bad(key, "the rotation part is not a rotation"));
-    }
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok(Isometry3::from_parts(
-        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
-        rotation,
-    ))
+    let m: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| rows[r][c]));
+    rigid_transform(&m).map_err(|why| bad(key, why))
 }
 
 /// Floats of `key` in `dict`, exactly `n` of them.

@@ -1,7 +1,6 @@
 //! The step-wise environments for Python: one ([`Env`]) or a vector stepped in parallel
 //! threads ([`VecEnv`]).
 
-use clearbench_sim::objects::Category;
 use clearbench_tasks::gym::{self, ControlMode, EnvOptions, EnvTask, ObsMode, StepInfo};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -10,7 +9,7 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use crate::convert::{info_dict, observation_dict, stacked_dict};
-use crate::{parse_split, py_error};
+use crate::{parse_categories, parse_split, py_error};
 
 /// The options of an environment of `task` from the Python keywords (`obs_mode`,
 /// `control_mode`, `image_scale`, `control_hz`, `max_steps`, `points`, `split`, `episodes`,
@@ -44,16 +43,7 @@ fn options(task: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<EnvOption
                     continue;
                 }
                 let names: Vec<String> = value.extract().map_err(bad)?;
-                options.categories = names
-                    .iter()
-                    .map(|n| {
-                        Category::from_name(n).ok_or_else(|| {
-                            PyValueError::new_err(format!(
-                                "category {n:?}: expected bowl, water_cup or wine_cup"
-                            ))
-                        })
-                    })
-                    .collect::<PyResult<_>>()?;
+                options.categories = parse_categories(&names)?;
             }
             _ => {
                 return Err(PyValueError::new_err(format!(

@@ -39,6 +39,22 @@ pub(crate) fn parse_split(name: &str) -> PyResult<clearbench_sim::objects::Split
         })
 }
 
+/// Categories by their names (`bowl`, `water_cup`, `wine_cup`).
+pub(crate) fn parse_categories(
+    names: &[String],
+) -> PyResult<Vec<clearbench_sim::objects::Category>> {
+    names
+        .iter()
+        .map(|n| {
+            clearbench_sim::objects::Category::from_name(n).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "category {n:?}: expected bowl, water_cup or wine_cup"
+                ))
+            })
+        })
+        .collect()
+}
+
 /// The module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {

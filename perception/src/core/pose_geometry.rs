@@ -7,7 +7,9 @@
 //!   the other's six planes; [`iou_3d_symmetric`] first turns the estimate about its symmetry
 //!   axis to face the truth, as the NOCS evaluation does for symmetric objects.
 
-use nalgebra::{Isometry3, Point3, Rotation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3,
+};
 
 /// An oriented box: its pose (`world_from_box`) and full side lengths, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,6 +18,26 @@ pub struct OrientedBox {
     pub world_from_box: Isometry3<f64>,
     /// Side lengths along the box's x, y, z, m.
     pub size_m: Vector3<f64>,
+}
+
+/// The rigid transform of a row-major 4×4 matrix; fails unless it is finite, its rotation
+/// part orthonormal within 1e-6 with determinant +1, and its last row `[0, 0, 0, 1]`.
+pub fn rigid_transform(m: &[[f64; 4]; 4]) -> Result<Isometry3<f64>, String> {
+    if m.iter().flatten().any(|v| !v.is_finite()) {
+        return Err("not finite".into());
+    }
+    let r = Matrix3::from_fn(|i, j| m[i][j]);
+    if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6
+        || r.determinant() < 0.0
+        || m[3] != [0.0, 0.0, 0.0, 1.0]
+    {
+        return Err("not a rigid transform".into());
+    }
+    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+    Ok(Isometry3::from_parts(
+        Translation3::new(m[0][3], m[1][3], m[2][3]),
+        rotation,
+    ))
 }
 
 /// Makes the axis estimates `x` and `z` perpendicular, weighted by their confidences: the

@@ -139,18 +139,22 @@ pub struct ImageMeta {
     pub objects: Vec<ObjectAnnotation>,
 }
 
+/// The JSON file at `path` as a `T`: an I/O error or a format error naming the file.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, PerceptionError> {
+    let text = fs::read_to_string(path).map_err(|source| PerceptionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })
+}
+
 impl ImageMeta {
     /// Reads the `meta.json` of the image in `dir` (its annotations without its pixels).
     pub fn read(dir: &Path) -> Result<Self, PerceptionError> {
-        let path = dir.join("meta.json");
-        let text = fs::read_to_string(&path).map_err(|source| PerceptionError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
-            path,
-            reason: e.to_string(),
-        })
+        read_json(&dir.join("meta.json"))
     }
 }
 
@@ -177,15 +181,7 @@ impl DatasetInfo {
     /// Reads `DIR/dataset.json`.
     pub fn read(dir: &Path) -> Result<Self, PerceptionError> {
         let path = dir.join("dataset.json");
-        let text = fs::read_to_string(&path).map_err(|source| PerceptionError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        let info: DatasetInfo =
-            serde_json::from_str(&text).map_err(|e| PerceptionError::Format {
-                path: path.clone(),
-                reason: e.to_string(),
-            })?;
+        let info: DatasetInfo = read_json(&path)?;
         if info.format != FORMAT || info.version != FORMAT_VERSION {
             return Err(PerceptionError::Format {
                 path,

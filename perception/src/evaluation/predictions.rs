@@ -26,11 +26,12 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::Path;
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::core::error::PerceptionError;
-use crate::data::dataset::{CATEGORY_NAMES, DatasetInfo, ImageMeta};
+use crate::core::pose_geometry::rigid_transform;
+use crate::data::dataset::{CATEGORY_NAMES, DatasetInfo, ImageMeta, read_json};
 use crate::data::samples::{MIN_VISIBLE_PIXELS, PoseSample};
 use crate::evaluation::pose::{PoseEvaluation, box_pose_error, evaluation_of};
 use crate::models::pose_decode::PoseEstimate;
@@ -106,11 +107,7 @@ impl PredictionsFile {
             path: path.to_path_buf(),
             reason,
         };
-        let text = fs::read_to_string(path).map_err(|source| PerceptionError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let file: Self = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let file: Self = read_json(path)?;
         if file.format != PREDICTIONS_FORMAT || file.version != PREDICTIONS_VERSION {
             return Err(bad(format!(
                 "format {} version {}, expected {PREDICTIONS_FORMAT} version {PREDICTIONS_VERSION}",
@@ -145,25 +142,12 @@ impl PredictionsFile {
 
 /// The pose and size of `p`; fails unless finite and rigid (within 1e-6) with sizes > 0.
 fn pose_of(p: &PosePrediction) -> Result<(Isometry3<f64>, Vector3<f64>), String> {
-    let m = p.camera_from_object;
-    if m.iter().flatten().chain(&p.size).any(|v| !v.is_finite()) {
-        return Err("not finite".into());
+    if p.size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(format!("size {:?}: expected finite sizes > 0 m", p.size));
     }
-    if p.size.iter().any(|s| *s <= 0.0) {
-        return Err(format!("size {:?}: expected sizes > 0 m", p.size));
-    }
-    let r = Matrix3::from_fn(|i, j| m[i][j]);
-    if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6
-        || r.determinant() < 0.0
-        || m[3] != [0.0, 0.0, 0.0, 1.0]
-    {
-        return Err("camera_from_object is not a rigid transform".into());
-    }
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok((
-        Isometry3::from_parts(Translation3::new(m[0][3], m[1][3], m[2][3]), rotation),
-        Vector3::from(p.size),
-    ))
+    let pose = rigid_transform(&p.camera_from_object)
+        .map_err(|why| format!("camera_from_object is {why}"))?;
+    Ok((pose, Vector3::from(p.size)))
 }
 
 /// Scores `file` against the dataset at `data` (see the module docs).
