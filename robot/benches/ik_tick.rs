@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use clearbench_robot::fetch::READY;
 use clearbench_robot::ik::{
-    ConfigurationLimit, Controlled, FrameTask, IkSolver, Limit, PostureTask, Task, VelocityLimit,
+    ConfigurationLimit, Controlled, FrameTask, IkSolver, Limit, PostureTask, QpMethod, Task,
+    VelocityLimit,
 };
 use clearbench_robot::{KinematicsData, PackagePath, UrdfDocument, forward_kinematics};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -35,15 +36,26 @@ fn ik_tick(c: &mut Criterion) {
         Ok(l) => l,
         Err(e) => panic!("{e}"),
     };
-    let mut solver = IkSolver::new();
-    c.bench_function("ik tick fetch arm (8 dof, frame+posture, 2 limits)", |b| {
-        b.iter(|| {
-            forward_kinematics(&model, &Isometry3::identity(), &q, &mut data);
-            let tasks: [&dyn Task; 2] = [&frame, &posture];
-            let limits: [&dyn Limit; 2] = [&configuration, &velocity];
-            solver.solve(&model, &data, &q, &controlled, &tasks, &limits, 0.01)
-        })
-    });
+    for (name, method) in [
+        (
+            "ik tick fetch arm (8 dof, frame+posture, 2 limits)",
+            QpMethod::Auto,
+        ),
+        (
+            "ik tick fetch arm, every QP to clarabel",
+            QpMethod::Clarabel,
+        ),
+    ] {
+        let mut solver = IkSolver::new().with_method(method);
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                forward_kinematics(&model, &Isometry3::identity(), &q, &mut data);
+                let tasks: [&dyn Task; 2] = [&frame, &posture];
+                let limits: [&dyn Limit; 2] = [&configuration, &velocity];
+                solver.solve(&model, &data, &q, &controlled, &tasks, &limits, 0.01)
+            })
+        });
+    }
 }
 
 #[allow(

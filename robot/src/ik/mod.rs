@@ -8,14 +8,16 @@
 //! ```
 //!
 //! with `μ = λ‖W e‖²` the Levenberg–Marquardt damping of each task, and solves it with
-//! clarabel. The result is the velocity `Δq / dt` of the [`Controlled`] joints.
+//! clarabel, or, where every limit row bounds a single joint, with an exact active-set method
+//! for bounds (see [`QpMethod`]). The result is the velocity `Δq / dt` of the [`Controlled`] joints.
 
+mod box_qp;
 mod limits;
 mod solve;
 mod tasks;
 
 pub use limits::{ConfigurationLimit, Constraint, Limit, VelocityLimit};
-pub use solve::{Controlled, IkSolver, integrate, reach};
+pub use solve::{Controlled, IkSolver, QpMethod, integrate, reach};
 pub use tasks::{DampingTask, FrameTask, Objective, PostureTask, Task};
 
 pub(crate) fn check_gain(what: &str, gain: f64) -> Result<f64, crate::RobotError> {

@@ -6,6 +6,7 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, DVector};
 
+use super::box_qp::{BoxQp, BoxQpFailure};
 use super::{Limit, Task, check_non_negative};
 use crate::{KinematicsData, RobotError, RobotModel};
 
@@ -64,17 +65,34 @@ pub fn integrate(q: &mut DVector<f64>, controlled: &Controlled, v: &DVector<f64>
     }
 }
 
+/// Which method solves a tick's QP.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum QpMethod {
+    /// A tick whose limits are all bounds on single joints (the configuration and velocity
+    /// limits) goes to an exact active-set method for bounds; any other goes to clarabel, as
+    /// does a bounds-only one the active set cannot finish.
+    #[default]
+    Auto,
+    /// Every tick goes to clarabel's interior-point method.
+    Clarabel,
+}
+
 /// Solves one differential-IK QP per call.
 ///
-/// Holds the solver settings and the clarabel solver of the previous tick: while the problem
-/// keeps its size (same tasks and limits), the next tick only updates the numbers, which
-/// skips clarabel's setup and symbolic factorisation.
+/// Holds the workspaces of both methods. While the problem keeps its size (same tasks and
+/// limits), the clarabel solver of the previous tick only gets new numbers, which skips its
+/// setup and symbolic factorisation, and the active-set method allocates nothing.
 pub struct IkSolver {
+    method: QpMethod,
     settings: DefaultSettings<f64>,
     /// Tikhonov regularisation added to the Hessian's diagonal (default 1e-12).
     tikhonov: f64,
     /// The constraint pattern (row indices per column) and size of the cached solver.
     cached: Option<(Pattern, DefaultSolver<f64>)>,
+    box_qp: BoxQp,
+    /// The last tick's displacement before scaling to a velocity, and its lower bounds.
+    dq: Vec<f64>,
+    lo: Vec<f64>,
 }
 
 impl Default for IkSolver {
@@ -102,10 +120,20 @@ impl IkSolver {
             .build()
             .unwrap_or_default();
         Self {
+            method: QpMethod::Auto,
             settings,
             tikhonov: 1e-12,
             cached: None,
+            box_qp: BoxQp::default(),
+            dq: Vec::new(),
+            lo: Vec::new(),
         }
+    }
+
+    /// The same solver with every tick solved by `method`.
+    pub fn with_method(mut self, method: QpMethod) -> Self {
+        self.method = method;
+        self
     }
 
     /// Joint velocities of the controlled joints (rad/s or m/s) that best serve `tasks`
@@ -147,7 +175,13 @@ impl IkSolver {
             hessian += objective.hessian;
             linear += objective.linear;
         }
-        let Bounds { upper, lower, g, h } = stacked_limits(model, q, controlled, limits, dt_secs);
+        let Bounds {
+            upper,
+            lower,
+            g,
+            h,
+            general_rows,
+        } = stacked_limits(model, q, controlled, limits, dt_secs);
         if !hessian
             .iter()
             .chain(linear.iter())
@@ -160,14 +194,41 @@ impl IkSolver {
             });
         }
 
-        let solver = self.solver_for(&hessian, &linear, &g, &h)?;
+        let mut solved = false;
+        if self.method == QpMethod::Auto && general_rows == 0 {
+            // The bounds as `-lower ≤ Δq ≤ upper`; `lower` holds each lower bound's magnitude.
+            self.lo.clear();
+            self.lo.extend(lower.iter().map(|l| -l));
+            self.dq.resize(n, 0.0);
+            match self.box_qp.solve(
+                hessian.as_slice(),
+                linear.as_slice(),
+                &self.lo,
+                &upper,
+                &mut self.dq,
+            ) {
+                Ok(_) => solved = true,
+                Err(BoxQpFailure::Infeasible(k)) => {
+                    return Err(RobotError::IkFailed {
+                        status: format!(
+                            "infeasible: the limits of controlled joint {k} admit no displacement"
+                        ),
+                    });
+                }
+                Err(BoxQpFailure::Unsolved) => {}
+            }
+        }
+        if !solved {
+            let mut dq = std::mem::take(&mut self.dq);
+            dq.clear();
+            dq.extend_from_slice(&self.solver_for(&hessian, &linear, &g, &h)?.solution.x);
+            self.dq = dq;
+        }
         // Interior-point solutions meet the bounds only to the solver's tolerance; clamp the
         // per-joint bounds so that position and velocity limits hold exactly.
         let dq = DVector::from_iterator(
             n,
-            solver
-                .solution
-                .x
+            self.dq
                 .iter()
                 .enumerate()
                 .map(|(k, &x)| x.min(upper[k]).max(-lower[k])),
@@ -236,6 +297,8 @@ struct Bounds {
     lower: Vec<f64>,
     g: DMatrix<f64>,
     h: DVector<f64>,
+    /// Rows of `g` on more than one joint (after the bounds' rows).
+    general_rows: usize,
 }
 
 /// The limits' rows at `q` over one tick of `dt_secs`. Rows on a single joint (`±Δq_k ≤ h`,
@@ -285,7 +348,13 @@ fn stacked_limits(
         }
         h[r] = *bound;
     }
-    Bounds { upper, lower, g, h }
+    Bounds {
+        upper,
+        lower,
+        g,
+        h,
+        general_rows: general.len(),
+    }
 }
 
 /// The full upper triangle of a symmetric matrix in compressed sparse columns, zeros kept so
