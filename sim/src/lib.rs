@@ -25,6 +25,6 @@ pub use error::SimError;
 pub use profile::PhysicsProfile;
 pub use robot::{MotorGains, RobotSimplification, SimRobot};
 pub use world::{
-    CONTACT_RECYCLE_DISTANCE_M, GRAVITY_M_S2, ObjectPlacement, PREDICTION_DISTANCE_M, SimWorld,
-    TIMESTEP_SECS, TableSpec, WorldSpec,
+    CONTACT_RECYCLE_DISTANCE_M, GRAVITY_M_S2, ObjectPlacement, PREDICTION_DISTANCE_M,
+    SOLVER_SUBSTEPS, SimWorld, TIMESTEP_SECS, TableSpec, WorldSpec,
 };

@@ -18,6 +18,14 @@ use crate::{MotorGains, RobotSimplification, SimError, SimRobot};
 /// spheres and a grasp stays stable.
 pub const TIMESTEP_SECS: f64 = 1.0 / 240.0;
 
+/// Rapier's substeps per [`TIMESTEP_SECS`] (its `num_solver_iterations`, 4 by default). The
+/// solver's cost is linear in them, and most of a pick and place's is the Fetch multibody's
+/// mass matrix and its factorisation, recomputed every substep: at 2 a pick and place steps
+/// about 1.6× as fast, but a held cup of water slips 8 mm (median; at most 19 mm) down the
+/// fingers during the carry, against 3 mm (at most 7 mm) at 4 and at 8 substeps (30 seeded
+/// pours each). Below 4 the grasp is not converged, so 4 it stays.
+pub const SOLVER_SUBSTEPS: usize = 4;
+
 /// Standard gravity, m/s².
 pub const GRAVITY_M_S2: f64 = 9.81;
 
@@ -131,6 +139,7 @@ impl SimWorld {
     pub fn new(spec: WorldSpec, seed: u64) -> Result<Self, SimError> {
         let mut physics = PhysicsWorld::new();
         physics.integration_parameters.dt = TIMESTEP_SECS as Real;
+        physics.integration_parameters.num_solver_iterations = SOLVER_SUBSTEPS;
         // Rapier merges the per-piece manifolds of a compound into at most four points per
         // contact plane; for a cup made of hundreds of boxes it keeps speculative points and
         // drops the supporting ones, and a bowl sinks 8 mm into the table and rocks over.
@@ -458,6 +467,20 @@ impl SimWorld {
             body.set_position(pose_from_isometry(pose), true);
             body.set_linvel(Vector::ZERO, true);
             body.set_angvel(Vector::ZERO, true);
+        }
+        Ok(())
+    }
+
+    /// Drives a named body to `pose` over the next step, as a scripted (kinematic) body: it
+    /// gets there whatever touches it, and what it meets is pushed with the motion's
+    /// velocity and woken. The body stays scripted from then on.
+    pub fn drive_body(&mut self, name: &str, pose: &Isometry3<f64>) -> Result<(), SimError> {
+        let handle = self.handle(name)?;
+        if let Some(body) = self.physics.bodies.get_mut(handle) {
+            if !body.is_kinematic() {
+                body.set_body_type(RigidBodyType::KinematicPositionBased, true);
+            }
+            body.set_next_kinematic_position(pose_from_isometry(pose));
         }
         Ok(())
     }

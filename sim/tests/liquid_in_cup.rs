@@ -35,11 +35,7 @@ fn fifty_spheres_stay_inside_every_cup() -> Result<(), Box<dyn std::error::Error
         for name in &liquid {
             let world_p = nalgebra::Point3::from(world.body_pose(name)?.translation.vector);
             let p = world_from_object.inverse_transform_point(&world_p);
-            let r = (p.x * p.x + p.y * p.y).sqrt();
-            let inside = p.z > model.floor_z() - 1e-3
-                && p.z < model.rim_z()
-                && r < model.inner_radius_at(p.z) + 1e-3;
-            if !inside {
+            if !model.cavity_contains(&p, 1e-3) {
                 outside += 1;
             }
         }

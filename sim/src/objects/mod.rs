@@ -87,6 +87,15 @@ impl ObjectModel {
         self.profile
             .inner_radius_at(z + self.profile.height() / 2.0)
     }
+
+    /// Whether point `p` of the canonical frame lies in the cavity, between the inside floor
+    /// and the rim, within the inner wall, each widened by `margin_m`.
+    pub fn cavity_contains(&self, p: &nalgebra::Point3<f64>, margin_m: f64) -> bool {
+        let r = (p.x * p.x + p.y * p.y).sqrt();
+        p.z > self.floor_z() - margin_m
+            && p.z < self.rim_z()
+            && r < self.inner_radius_at(p.z) + margin_m
+    }
 }
 
 /// Looks an instance up by name.
