@@ -387,9 +387,14 @@ const POUR_LEAD: f64 = 0.5;
 /// Pours from the cup held as in `grasp` into `bowl`. The cup comes upright with its lip (the
 /// rim point facing the bowl) over the bowl, half-way between its centre and its rim, and its bottom
 /// `clearance_m` above the bowl's rim; it then turns by `tilt_rad` about the lip, which sinks
-/// as the cup turns until it is `clearance_m` above the rim once the cup is horizontal. The
-/// tilt axis is horizontal and orthogonal to the line from `cup_from` (where the cup comes
-/// from) to the bowl, so that the mouth turns towards the bowl.
+/// as the cup turns until it is `clearance_m` above the rim once the cup is horizontal.
+///
+/// The cup rolls about the grasp's approach: the lip faces across the approach, on the side
+/// nearer the line from `cup_from` (where the cup comes from) to the bowl, and the tilt axis
+/// is horizontal and along the approach. So the hand turns in place and never swings under
+/// the cup: tilted towards a hand on the bowl's side, the hand would sink the cup's radius
+/// plus its own reach below the lip and strike the bowl (seen in simulation, where the bowl
+/// stood between the cup and the robot).
 pub fn plan_pour(
     grasp: &GraspPlan,
     cup_size_m: [f64; 3],
@@ -401,9 +406,13 @@ pub fn plan_pour(
     let object_from_gripper = grasp.gripper_from_object.inverse();
     let bowl_centre = bowl.centre();
     let bowl_top = bowl_centre.z + bowl.size_m[2] / 2.0;
-    let towards = Vector3::new(bowl_centre.x - cup_from.x, bowl_centre.y - cup_from.y, 0.0)
-        .try_normalize(1e-9)
-        .unwrap_or_else(Vector3::x);
+    let to_bowl = Vector3::new(bowl_centre.x - cup_from.x, bowl_centre.y - cup_from.y, 0.0);
+    let across = Vector3::z().cross(&grasp.approach);
+    let towards = match Vector3::new(across.x, across.y, 0.0).try_normalize(1e-9) {
+        Some(across) if across.dot(&to_bowl) < 0.0 => -across,
+        Some(across) => across,
+        None => to_bowl.try_normalize(1e-9).unwrap_or_else(Vector3::x),
+    };
     let tilt_axis = Vector3::z().cross(&towards);
     let (radius, height) = (0.5 * cup_size_m[0].max(cup_size_m[1]), cup_size_m[2]);
     let upright = upright_at(grasp, &Point3::origin()).rotation;

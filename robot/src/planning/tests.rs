@@ -164,9 +164,12 @@ fn pour_keeps_the_cup_upright_then_tilts_it_about_its_lip() -> Result<(), RobotE
     // The mouth turns towards the bowl, away from where the cup came from.
     let mouth = tilted.rotation * Vector3::z();
     assert!(mouth.y < 0.0, "{mouth:?}");
+    // The cup rolls about the approach: the lip faces across it, on the bowl's side.
+    let towards = Vector3::z().cross(&grasp.approach).normalize() * -1.0;
+    assert!(towards.dot(&Vector3::new(0.05, -0.3, 0.0)) > 0.0);
+    assert!(pour.tilt_axis.cross(&grasp.approach).norm() < 1e-9);
     // The lip (the rim point facing the bowl) keeps its place over the bowl, short of the
     // centre by half the bowl's radius, and sinks to 3 cm above the rim.
-    let towards = Vector3::new(0.05, -0.3, 0.0).normalize();
     let lip_in_object = upright.rotation.inverse() * (towards * 0.035) + Vector3::z() * 0.06;
     let expected_xy = Vector3::new(0.75, -0.1, 0.0) - towards * (0.5 * 0.075);
     for k in 0..=9 {
@@ -177,6 +180,50 @@ fn pour_keeps_the_cup_upright_then_tilts_it_about_its_lip() -> Result<(), RobotE
         assert!((lip.y - expected_xy.y).abs() < 1e-9, "{theta}: {lip:?}");
         let expected_z = 0.78 + 0.03 + 0.12 * theta.cos().max(0.0);
         assert!((lip.z - expected_z).abs() < 1e-9, "{theta}: {lip:?}");
+    }
+    Ok(())
+}
+
+#[test]
+fn the_hand_never_swings_under_the_cup_while_it_pours() -> Result<(), RobotError> {
+    // Bowls beside, in front of and between the cup and the robot (the last is where a tilt
+    // towards the bowl used to swing the hand down into it).
+    let bowls = [(0.75, -0.1), (1.0, 0.25), (0.65, 0.0), (0.7, -0.15)];
+    for (cx, cy) in [(0.7, 0.2), (0.9, 0.1), (0.95, -0.05)] {
+        let target = cup("water_cup_09", cx, cy, 0.07);
+        let grasp = grasp_of(&target)?;
+        for (bx, by) in bowls {
+            let bowl = ObjectEstimate {
+                name: "bowl_09".into(),
+                world_from_object: Isometry3::translation(bx, by, 0.75),
+                size_m: [0.15, 0.15, 0.06],
+            };
+            let tilt = 135f64.to_radians();
+            let pour = plan_pour(&grasp, target.size_m, &target.centre(), &bowl, 0.03, tilt);
+            for k in 0..=27 {
+                let theta = tilt * k as f64 / 27.0;
+                let gripper = pour.gripper_at(theta);
+                let object = gripper * grasp.gripper_from_object;
+                // The cup's lowest point: a rim or bottom point of its 7 × 12 cm cylinder.
+                let lowest = (0..72)
+                    .flat_map(|j| {
+                        let a = std::f64::consts::TAU * j as f64 / 72.0;
+                        [0.06, -0.06]
+                            .map(|z| (object * Point3::new(0.035 * a.cos(), 0.035 * a.sin(), z)).z)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                // The palm and the wrist, up to 15 cm behind the grasp point.
+                for back in [0.0, 0.05, 0.10, 0.15] {
+                    let hand = gripper * Point3::new(-back, 0.0, 0.0);
+                    assert!(
+                        hand.z >= lowest + 0.03,
+                        "cup ({cx}, {cy}), bowl ({bx}, {by}), {:.0}°: the hand {back} m back is at {:.3}, the cup's lowest point at {lowest:.3}",
+                        theta.to_degrees(),
+                        hand.z
+                    );
+                }
+            }
+        }
     }
     Ok(())
 }
