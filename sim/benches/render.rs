@@ -9,7 +9,7 @@ use clearbench_sim::render::{CameraSpec, DepthProfile, RenderScene, render, rend
 use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
 use criterion::{Criterion, criterion_group, criterion_main};
 
-fn setup() -> Result<(RenderScene, nalgebra::Isometry3<f64>), Box<dyn std::error::Error>> {
+fn setup() -> Result<(SimWorld, nalgebra::Isometry3<f64>), Box<dyn std::error::Error>> {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     let q0 = doc.model()?.configuration_from_named(
@@ -32,11 +32,15 @@ fn setup() -> Result<(RenderScene, nalgebra::Isometry3<f64>), Box<dyn std::error
         world.step();
     }
     let camera = world.link_pose(HEAD_CAMERA_FRAME)?;
-    Ok((RenderScene::from_world(&mut world, 3)?, camera))
+    Ok((world, camera))
 }
 
 fn render_frame(c: &mut Criterion) {
-    let (scene, world_from_camera) = match setup() {
+    let (mut world, world_from_camera) = match setup() {
+        Ok(s) => s,
+        Err(e) => panic!("cannot build the benchmark world: {e}"),
+    };
+    let scene = match RenderScene::from_world(&mut world, 3) {
         Ok(s) => s,
         Err(e) => panic!("cannot build the benchmark scene: {e}"),
     };
@@ -69,6 +73,17 @@ fn render_frame(c: &mut Criterion) {
                     &mut frame,
                 )
             })
+        });
+    }
+    // What a shot in an episode adds to the frame: the scene gathered from the world.
+    group.bench_function(
+        "scene from the world (tessellation and BVH), 4 objects",
+        |b| b.iter(|| RenderScene::from_world(&mut world, 3)),
+    );
+    // A camera that shoots again in the same episode moves its scene instead.
+    if let Ok(mut moved) = RenderScene::from_world(&mut world, 3) {
+        group.bench_function("scene moved to the world (BVH refitted), 4 objects", |b| {
+            b.iter(|| moved.update_from_world(&mut world))
         });
     }
     group.bench_function("640x480 primary rays only (BVH throughput)", |b| {

@@ -55,6 +55,13 @@ impl Node {
     };
 }
 
+/// How far every box reaches beyond what it bounds, m. The slab test's rounding can put a
+/// box's entry distance past a hit on a triangle in its face; the box is then culled and the
+/// hit lost, and which hits are lost depends on the tree's shape. 10 µm covers that
+/// rounding anywhere in a scene of tens of metres, so a refitted tree and a new one find the
+/// same hits.
+const BOX_PAD_M: f32 = 1e-5;
+
 /// Child slot holding nothing.
 const EMPTY: u32 = u32::MAX;
 /// Leaf flag of a child reference; the low [`PACKET_BITS`] hold the packet count and the
@@ -114,7 +121,8 @@ impl Bvh {
         self.triangles == 0
     }
 
-    /// The closest hit with `t` in `(t_min, t_max)`.
+    /// The closest hit with `t` in `(t_min, t_max)`; of hits at the same distance, the one on
+    /// the lowest triangle index.
     pub fn cast(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         self.cast_filtered(ray, t_min, t_max, |_| true)
     }
@@ -175,12 +183,17 @@ impl Bvh {
             if reference & LEAF != 0 {
                 let (start, n) = leaf_range(reference);
                 for p in start..start + n {
-                    let (mut mask, ts) = r.triangles(&self.packets[p], t_min, t_best);
+                    // Hits at the best distance too: of two triangles hit at the same
+                    // distance (a ray through their shared edge) the lower index wins, so
+                    // the hit does not depend on the order the tree is visited in.
+                    let (mut mask, ts) = r.triangles(&self.packets[p], t_min, t_best.next_up());
                     while mask != 0 {
                         let lane = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
                         let triangle = self.order[p * W + lane];
-                        if ts[lane] < t_best && accept(triangle) {
+                        let nearer = ts[lane] < t_best
+                            || best.is_some_and(|b| ts[lane] == b.t && triangle < b.triangle);
+                        if nearer && accept(triangle) {
                             t_best = ts[lane];
                             best = Some(Hit {
                                 t: t_best,
@@ -191,7 +204,7 @@ impl Bvh {
                 }
             } else {
                 let node = &self.nodes[reference as usize];
-                let (mut mask, entry) = boxes.enters(&r, node, t_min, t_best);
+                let (mut mask, entry) = boxes.enters(&r, node, t_min, t_best.next_up());
                 if mask != 0 {
                     // One child: go straight in. More: the nearest now, the rest on the stack
                     // in order.

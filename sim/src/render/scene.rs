@@ -84,6 +84,15 @@ pub struct RenderScene {
     pub(super) light: Light,
     /// Objects in instance-id order.
     pub objects: Vec<ObjectInfo>,
+    /// The seed of the table's texture, the light and the tint.
+    look_seed: u64,
+}
+
+/// The world's geometry at one moment, gathered for a [`RenderScene`].
+struct Gathered {
+    builder: Builder,
+    light: Light,
+    objects: Vec<ObjectInfo>,
 }
 
 /// Seeded appearance randomisation.
@@ -354,10 +363,60 @@ pub fn robot_visual_meshes(doc: &clearbench_robot::UrdfDocument) -> Vec<LinkMesh
         .collect()
 }
 
+/// Each triangle's unit normal (zero for a degenerate one), by the right-hand rule.
+fn triangle_normals(triangles: &[[Vec3; 3]]) -> Vec<Vec3> {
+    triangles
+        .iter()
+        .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero())
+        .collect()
+}
+
 impl RenderScene {
     /// Collects the world's current geometry: floor, table, robot links (URDF visual
     /// primitives) and objects; `look_seed` draws the table texture, light and tint.
     pub fn from_world(world: &mut SimWorld, look_seed: u64) -> Result<Self, SimError> {
+        let Gathered {
+            builder: b,
+            light,
+            objects,
+        } = Self::gather(world, look_seed)?;
+        let normals = triangle_normals(&b.triangles);
+        Ok(Self {
+            bvh: Bvh::build(&b.triangles),
+            triangles: b.triangles,
+            normals,
+            surface_of: b.surface_of,
+            surfaces: b.surfaces,
+            light,
+            objects,
+            look_seed,
+        })
+    }
+
+    /// Moves the scene to the world's current state, as [`RenderScene::from_world`] with the
+    /// same look seed would gather it, without building the BVH again: where the world holds
+    /// the same bodies (the same triangles, moved), the tree is kept and its boxes refitted
+    /// (`Bvh::refit`), which finds the same hits as a new tree. Otherwise it is built anew.
+    pub fn update_from_world(&mut self, world: &mut SimWorld) -> Result<(), SimError> {
+        let Gathered {
+            builder: b,
+            light,
+            objects,
+        } = Self::gather(world, self.look_seed)?;
+        if !self.bvh.refit(&b.triangles) {
+            self.bvh = Bvh::build(&b.triangles);
+        }
+        self.normals = triangle_normals(&b.triangles);
+        self.triangles = b.triangles;
+        self.surface_of = b.surface_of;
+        self.surfaces = b.surfaces;
+        self.light = light;
+        self.objects = objects;
+        Ok(())
+    }
+
+    /// The world's floor, table, robot links and objects as triangles, with their surfaces.
+    fn gather(world: &mut SimWorld, look_seed: u64) -> Result<Gathered, SimError> {
         let table = world.spec().table.clone();
         let table_top = table.as_ref().map_or(0.0, |t| t.top_z()) as f32;
         let look = look(look_seed, table_top);
@@ -451,17 +510,8 @@ impl RenderScene {
             });
         }
 
-        let normals = b
-            .triangles
-            .iter()
-            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero())
-            .collect();
-        Ok(Self {
-            bvh: Bvh::build(&b.triangles),
-            triangles: b.triangles,
-            normals,
-            surface_of: b.surface_of,
-            surfaces: b.surfaces,
+        Ok(Gathered {
+            builder: b,
             light: look.light,
             objects,
         })

@@ -107,6 +107,8 @@ pub(crate) struct Runner<'a> {
     /// `true_camera_from_believed`: the episode's calibration error.
     calibration: Isometry3<f64>,
     looks: u64,
+    /// The render scene of the last look, moved to the world's state at the next one.
+    scene: Option<RenderScene>,
     /// When the runner was built, and the wall time its looks took, ms (for the profile).
     started: Instant,
     looks_ms: f64,
@@ -168,6 +170,7 @@ impl<'a> Runner<'a> {
             external: run.external,
             calibration,
             looks: 0,
+            scene: None,
             started,
             looks_ms: 0.0,
         })
@@ -231,9 +234,16 @@ impl<'a> Runner<'a> {
         let k = self.looks;
         self.looks += 1;
         let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
-        let scene = RenderScene::from_world(&mut self.world, self.seeds.scene())?;
+        let scene = match self.scene.take() {
+            Some(mut scene) => {
+                scene.update_from_world(&mut self.world)?;
+                scene
+            }
+            None => RenderScene::from_world(&mut self.world, self.seeds.scene())?,
+        };
+        let scene = self.scene.insert(scene);
         let frame = render(
-            &scene,
+            scene,
             camera,
             &world_from_camera,
             DepthProfile::L515,

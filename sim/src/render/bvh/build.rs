@@ -1,10 +1,13 @@
-//! The binned SAH build of the binary tree and its collapse into the 8-wide tree.
+//! The binned SAH build of the binary tree, its collapse into the 8-wide tree, and the refit
+//! of a built tree to moved triangles.
 
 #[cfg(target_arch = "x86_64")]
 use pulp::x86::V3;
 use rapier3d::math::Vector as Vec3;
 
-use super::{Bvh, EMPTY, LEAF, NODE_W, Node, PACKET_BITS, Tri4, W, set_lane};
+use super::{
+    BOX_PAD_M, Bvh, EMPTY, LEAF, NODE_W, Node, PACKET_BITS, Tri4, W, leaf_range, set_lane,
+};
 
 const BINS: usize = 16;
 /// Largest binary leaf, triangles (at most `2^PACKET_BITS - 1` packets).
@@ -234,8 +237,8 @@ impl Bvh {
             let node = &build.nodes[n];
             for axis in 0..3 {
                 let bounds = &mut self.nodes[index].bounds;
-                bounds[0][axis][lane] = node.min[axis];
-                bounds[1][axis][lane] = node.max[axis];
+                bounds[0][axis][lane] = node.min[axis] - BOX_PAD_M;
+                bounds[1][axis][lane] = node.max[axis] + BOX_PAD_M;
             }
             self.nodes[index].child[lane] = match node.kind {
                 BuildKind::Leaf(first, count) => {
@@ -267,5 +270,74 @@ impl Bvh {
                 }
             };
         }
+    }
+}
+
+impl Bvh {
+    /// Moves the triangles to `triangles` (the same ones, in the same order, moved) and refits
+    /// every box to them, keeping the tree. A cast then finds the same closest hits as in a
+    /// hierarchy built anew over `triangles`; only its speed depends on how far the triangles
+    /// moved from where the tree was built. False, and nothing changed, where the count
+    /// differs.
+    pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> bool {
+        if triangles.len() != self.triangles {
+            return false;
+        }
+        if self.nodes.is_empty() {
+            return true;
+        }
+        for (p, packet) in self.packets.iter_mut().enumerate() {
+            for j in 0..W {
+                let i = self.order[p * W + j];
+                if i == EMPTY {
+                    continue;
+                }
+                let t = &triangles[i as usize];
+                let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+                for axis in 0..3 {
+                    set_lane(&mut packet.v0[axis], j, t[0][axis]);
+                    set_lane(&mut packet.e1[axis], j, e1[axis]);
+                    set_lane(&mut packet.e2[axis], j, e2[axis]);
+                }
+            }
+        }
+        self.refit_node(0, triangles);
+        true
+    }
+
+    /// Refits node `index`'s child boxes, children first; returns the node's whole box.
+    fn refit_node(&mut self, index: usize, triangles: &[[Vec3; 3]]) -> (Vec3, Vec3) {
+        let mut whole = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        for lane in 0..NODE_W {
+            let child = self.nodes[index].child[lane];
+            if child == EMPTY {
+                continue;
+            }
+            let (min, max) = if child & LEAF != 0 {
+                let (start, n) = leaf_range(child);
+                self.order[start * W..(start + n) * W]
+                    .iter()
+                    .filter(|&&i| i != EMPTY)
+                    .map(|&i| &triangles[i as usize])
+                    .fold(
+                        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+                        |(min, max), t| {
+                            (
+                                min.min(t[0]).min(t[1]).min(t[2]),
+                                max.max(t[0]).max(t[1]).max(t[2]),
+                            )
+                        },
+                    )
+            } else {
+                self.refit_node(child as usize, triangles)
+            };
+            let bounds = &mut self.nodes[index].bounds;
+            for axis in 0..3 {
+                bounds[0][axis][lane] = min[axis] - BOX_PAD_M;
+                bounds[1][axis][lane] = max[axis] + BOX_PAD_M;
+            }
+            whole = (whole.0.min(min), whole.1.max(max));
+        }
+        whole
     }
 }

@@ -187,3 +187,71 @@ fn box_tests_agree() {
         );
     }
 }
+
+/// A tree built over one scene and refitted to the scene moved (groups of triangles moved as
+/// rigid bodies, as links and objects are between two shots) finds the same hits, bit for
+/// bit, as a tree built anew over the moved scene.
+#[test]
+fn a_refitted_tree_finds_what_a_new_one_finds() {
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let mut point = |s: f32| {
+        Vec3::new(
+            rng.random_range(-s..s),
+            rng.random_range(-s..s),
+            rng.random_range(-s..s),
+        )
+    };
+    // 40 bodies of 25 triangles each.
+    let bodies: Vec<Vec<[Vec3; 3]>> = (0..40)
+        .map(|_| {
+            let c = point(1.0);
+            (0..25)
+                .map(|_| [c + point(0.1), c + point(0.1), c + point(0.1)])
+                .collect()
+        })
+        .collect();
+    let before: Vec<[Vec3; 3]> = bodies.iter().flatten().copied().collect();
+    // Each body turned about its first vertex and moved by up to 40 cm.
+    let after: Vec<[Vec3; 3]> = bodies
+        .iter()
+        .flat_map(|body| {
+            let (axis, angle, shift) = (point(1.0).normalize(), point(1.0).x * 2.0, point(0.4));
+            let rotation = rapier3d::math::Rotation::from_axis_angle(axis, angle);
+            let pivot = body[0][0];
+            body.iter()
+                .map(|t| t.map(|p| pivot + rotation * (p - pivot) + shift))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mut refitted = Bvh::build(&before);
+    assert!(refitted.refit(&after));
+    let fresh = Bvh::build(&after);
+    assert!(
+        !refitted.refit(&after[1..]),
+        "a different count must be refused"
+    );
+    let mut hits = 0;
+    for k in 0..3000 {
+        let origin = point(2.0);
+        // Every other ray aimed near a moved triangle.
+        let aim = if k % 2 == 0 {
+            let t = after[k % after.len()];
+            (t[0] + t[1] + t[2]) / 3.0 + point(0.02)
+        } else {
+            point(1.0)
+        };
+        let ray = Ray {
+            origin,
+            direction: (aim - origin).normalize(),
+        };
+        let got = refitted
+            .cast(&ray, 0.0, f32::MAX)
+            .map(|h| (h.triangle, h.t.to_bits()));
+        let want = fresh
+            .cast(&ray, 0.0, f32::MAX)
+            .map(|h| (h.triangle, h.t.to_bits()));
+        assert_eq!(got, want, "ray {k}");
+        hits += usize::from(got.is_some());
+    }
+    assert!(hits > 1200, "only {hits} of 3000 rays hit");
+}

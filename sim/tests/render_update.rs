@@ -1,0 +1,97 @@
+//! A render scene moved to the world's new state (`RenderScene::update_from_world`, the BVH
+//! refitted) renders the same frame, byte for byte, as a scene gathered anew: after the arm
+//! has moved from tucked to ready and two objects have been moved by hand.
+
+use std::path::PathBuf;
+
+use clearbench_robot::fetch::{
+    HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, READY, TABLE_VIEW_HEAD_TILT_RAD, TUCK,
+};
+use clearbench_robot::{PackagePath, UrdfDocument};
+use clearbench_sim::render::{CameraSpec, DepthProfile, Frame, RenderScene, render};
+use clearbench_sim::{ObjectPlacement, SimWorld, WorldSpec};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+fn frame(scene: &RenderScene, world: &mut SimWorld) -> Result<Frame, Box<dyn std::error::Error>> {
+    let camera = world.link_pose(HEAD_CAMERA_FRAME)?;
+    // A small camera keeps the test quick; the scene is the same at every resolution.
+    let spec = CameraSpec::default().with_resolution(320, 240);
+    Ok(render(scene, &spec, &camera, DepthProfile::L515, 5)?)
+}
+
+#[test]
+fn an_updated_scene_renders_what_a_new_one_renders() -> Result<(), Box<dyn std::error::Error>> {
+    let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
+    let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
+    let model = doc.model()?;
+    let head = [(HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD)];
+    let tucked = model.configuration_from_named(TUCK.into_iter().chain(head))?;
+    let ready = model.configuration_from_named(READY.into_iter().chain(head))?;
+    let objects = ["water_cup_09", "wine_cup_10", "bowl_09", "water_cup_10"]
+        .map(|name| ObjectPlacement {
+            instance: name.into(),
+            world_from_object: None,
+        })
+        .to_vec();
+    let spec = WorldSpec {
+        robot: Some((doc, tucked)),
+        objects,
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(spec, 3)?;
+    for _ in 0..60 {
+        world.step();
+    }
+    let mut scene = RenderScene::from_world(&mut world, 3)?;
+    let before = frame(&scene, &mut world)?;
+
+    world.set_joint_command(&ready)?;
+    for _ in 0..480 {
+        world.step();
+    }
+    for (name, dx, turn) in [("water_cup_09", 0.12, 0.0), ("wine_cup_10", -0.05, 1.2)] {
+        let pose = world.body_pose(name)?;
+        let moved = Translation3::new(dx, 0.04, 0.1)
+            * pose
+            * UnitQuaternion::from_euler_angles(turn, 0.0, 0.0);
+        world.set_body_pose(name, &Isometry3::from(moved))?;
+    }
+    scene.update_from_world(&mut world)?;
+    let updated = frame(&scene, &mut world)?;
+    let fresh = frame(&RenderScene::from_world(&mut world, 3)?, &mut world)?;
+
+    let changed = before
+        .rgb
+        .iter()
+        .zip(&updated.rgb)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        changed > 5000,
+        "the world's motion changed only {changed} pixels"
+    );
+    assert!(updated.rgb == fresh.rgb, "RGB differs");
+    assert!(
+        updated
+            .depth_raw
+            .iter()
+            .map(|d| d.to_bits())
+            .eq(fresh.depth_raw.iter().map(|d| d.to_bits())),
+        "raw depth differs"
+    );
+    assert!(
+        updated
+            .depth_gt
+            .iter()
+            .map(|d| d.to_bits())
+            .eq(fresh.depth_gt.iter().map(|d| d.to_bits())),
+        "true depth differs"
+    );
+    assert!(updated.instance == fresh.instance, "instance masks differ");
+    assert!(updated.normal == fresh.normal, "normals differ");
+    assert!(
+        updated.transparent == fresh.transparent,
+        "transparency masks differ"
+    );
+    Ok(())
+}
