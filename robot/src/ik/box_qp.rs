@@ -57,7 +57,8 @@ impl BoxQp {
     ) -> Result<usize, BoxQpFailure> {
         let n = c.len();
         debug_assert!(p.len() == n * n && lo.len() == n && hi.len() == n && x.len() == n);
-        if let Some(k) = (0..n).find(|&k| !(lo[k] <= hi[k])) {
+        // NaN bounds are infeasible too.
+        if let Some(k) = (0..n).find(|&k| lo[k].partial_cmp(&hi[k]).is_none_or(|o| o.is_gt())) {
             return Err(BoxQpFailure::Infeasible(k));
         }
         let pij = |i: usize, j: usize| 0.5 * (p[i + j * n] + p[j + i * n]);
@@ -165,7 +166,8 @@ fn cholesky_solve(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
         for k in 0..j {
             d -= a[j * m + k] * a[j * m + k];
         }
-        if !(d > 0.0) {
+        // Not positive definite, or NaN.
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();
