@@ -40,8 +40,6 @@ pub(super) struct BoxQp {
     /// The reduced Hessian, then its Cholesky factor, `free.len()²` row-major.
     factor: Vec<f64>,
     rhs: Vec<f64>,
-    /// Iterations of the last solve.
-    pub iterations: usize,
 }
 
 impl BoxQp {
@@ -77,7 +75,6 @@ impl BoxQp {
         // far beyond what the problems of an IK tick need (2–6).
         let cap = 4 * n + 8;
         for iteration in 1..=cap {
-            self.iterations = iteration;
             self.free.clear();
             self.free
                 .extend((0..n).filter(|&k| self.side[k] == Side::Free));

@@ -235,11 +235,7 @@ impl Bvh {
         }
         for (lane, &n) in slots.iter().enumerate() {
             let node = &build.nodes[n];
-            for axis in 0..3 {
-                let bounds = &mut self.nodes[index].bounds;
-                bounds[0][axis][lane] = node.min[axis] - BOX_PAD_M;
-                bounds[1][axis][lane] = node.max[axis] + BOX_PAD_M;
-            }
+            self.nodes[index].set_box(lane, node.min, node.max);
             self.nodes[index].child[lane] = match node.kind {
                 BuildKind::Leaf(first, count) => {
                     self.leaves += 1;
@@ -247,13 +243,7 @@ impl Bvh {
                     for chunk in build.order[first..first + count].chunks(W) {
                         let mut packet = Tri4::default();
                         for (j, &i) in chunk.iter().enumerate() {
-                            let t = &triangles[i as usize];
-                            let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
-                            for axis in 0..3 {
-                                set_lane(&mut packet.v0[axis], j, t[0][axis]);
-                                set_lane(&mut packet.e1[axis], j, e1[axis]);
-                                set_lane(&mut packet.e2[axis], j, e2[axis]);
-                            }
+                            packet.set(j, &triangles[i as usize]);
                         }
                         self.packets.push(packet);
                         self.order.extend(chunk);
@@ -269,6 +259,28 @@ impl Bvh {
                     child as u32
                 }
             };
+        }
+    }
+}
+
+impl Node {
+    /// Sets child `lane`'s box to bound `min`–`max`, padded by [`BOX_PAD_M`].
+    fn set_box(&mut self, lane: usize, min: Vec3, max: Vec3) {
+        for axis in 0..3 {
+            self.bounds[0][axis][lane] = min[axis] - BOX_PAD_M;
+            self.bounds[1][axis][lane] = max[axis] + BOX_PAD_M;
+        }
+    }
+}
+
+impl Tri4 {
+    /// Puts triangle `t` into lane `lane`, prepared for Möller–Trumbore.
+    fn set(&mut self, lane: usize, t: &[Vec3; 3]) {
+        let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+        for axis in 0..3 {
+            set_lane(&mut self.v0[axis], lane, t[0][axis]);
+            set_lane(&mut self.e1[axis], lane, e1[axis]);
+            set_lane(&mut self.e2[axis], lane, e2[axis]);
         }
     }
 }
@@ -292,13 +304,7 @@ impl Bvh {
                 if i == EMPTY {
                     continue;
                 }
-                let t = &triangles[i as usize];
-                let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
-                for axis in 0..3 {
-                    set_lane(&mut packet.v0[axis], j, t[0][axis]);
-                    set_lane(&mut packet.e1[axis], j, e1[axis]);
-                    set_lane(&mut packet.e2[axis], j, e2[axis]);
-                }
+                packet.set(j, &triangles[i as usize]);
             }
         }
         self.refit_node(0, triangles);
@@ -331,11 +337,7 @@ impl Bvh {
             } else {
                 self.refit_node(child as usize, triangles)
             };
-            let bounds = &mut self.nodes[index].bounds;
-            for axis in 0..3 {
-                bounds[0][axis][lane] = min[axis] - BOX_PAD_M;
-                bounds[1][axis][lane] = max[axis] + BOX_PAD_M;
-            }
+            self.nodes[index].set_box(lane, min, max);
             whole = (whole.0.min(min), whole.1.max(max));
         }
         whole
