@@ -48,6 +48,9 @@ pub const ARM_JOINTS: [&str; 8] = [
 /// The arm's first joint, which swings it about the torso.
 pub const SHOULDER_PAN_JOINT: &str = "shoulder_pan_joint";
 
+/// The joint that tips the gripper up and down at the wrist.
+pub const WRIST_FLEX_JOINT: &str = "wrist_flex_joint";
+
 /// The joint that tilts the head (and its camera) down.
 pub const HEAD_TILT_JOINT: &str = "head_tilt_joint";
 

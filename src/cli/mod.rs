@@ -124,7 +124,8 @@ pub enum SplitArg {
     Train,
     /// The 8 held-out instances, ClearPose's size.
     Test,
-    /// 20 more unseen instances per category (the extended novel split).
+    /// 25 more unseen instances per category, 5 of them beyond the training range (the extended
+    /// novel split).
     Novel,
 }
 

@@ -333,7 +333,8 @@ fn check_options(options: &BenchOptions) -> Result<(), TaskError> {
 }
 
 /// The episode list of `options` (every shard): per category, instances of the split in turn;
-/// pouring meets every bowl in turn; pick-and-place scenes hold 0–2 distractors besides.
+/// pouring meets every bowl in turn, each cup every bowl once the list is long enough (cups
+/// times bowls episodes); pick-and-place scenes hold 0–2 distractors besides.
 pub(crate) fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, TaskError> {
     let instances = all_instances();
     let pool_of = |category: Category| -> Vec<String> {
@@ -350,8 +351,11 @@ pub(crate) fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, Task
                 .into(),
         ));
     }
-    // The episode list: per category, instances of the split in turn; pouring meets every
-    // bowl in turn; pick-and-place scenes hold 0–2 distractors of the split besides.
+    // The episode list: per category, instances of the split in turn; pick-and-place scenes
+    // hold 0–2 distractors of the split besides. Pouring gives cup `i` of round `r` (the
+    // cups come round every `n` episodes) bowl `i + r`: each cup meets every bowl within
+    // `n × bowls` episodes and a round of cups spreads over the bowls (one bowl per round
+    // instead left all but `episodes / n` bowls unused on a split with many cups).
     let everything: Vec<String> = instances
         .iter()
         .filter(|o| o.split == options.split)
@@ -365,7 +369,10 @@ pub(crate) fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, Task
             let seed = episode_seed(options.seed, index);
             let instance = pool[k % pool.len()].clone();
             let (bowl, distractors) = match options.task {
-                BenchTask::Pour => (Some(bowls[(k / pool.len()) % bowls.len()].clone()), vec![]),
+                BenchTask::Pour => {
+                    let bowl = (k % pool.len() + k / pool.len()) % bowls.len();
+                    (Some(bowls[bowl].clone()), vec![])
+                }
                 BenchTask::PickPlace => (None, pick_distractors(&everything, &instance, seed)),
             };
             list.push(Planned {

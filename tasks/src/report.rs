@@ -575,8 +575,8 @@ fn sensors(cx: &mut Context) -> Result<(), TaskError> {
     })
 }
 
-/// The robot's benchmarks on `split`: pick and place with the oracle, TransNet and the
-/// baseline, and pouring with the oracle and TransNet (predicted masks), seed 0.
+/// The robot's benchmarks on `split`: pick and place and pouring with the oracle, TransNet
+/// and the baseline (predicted masks), seed 0.
 fn robot(cx: &mut Context, split: Split, name: &'static str) -> Result<(), TaskError> {
     let (pick, pour, jobs) = (cx.scale.pick_episodes, cx.scale.pour_episodes, cx.jobs);
     let runs: Vec<(BenchTask, PoseSource, usize)> = vec![
@@ -599,6 +599,13 @@ fn robot(cx: &mut Context, split: Split, name: &'static str) -> Result<(), TaskE
         (
             BenchTask::Pour,
             PoseSource::Transnet {
+                masks: Masks::Predicted,
+            },
+            pour,
+        ),
+        (
+            BenchTask::Pour,
+            PoseSource::Baseline {
                 masks: Masks::Predicted,
             },
             pour,

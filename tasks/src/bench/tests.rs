@@ -90,6 +90,37 @@ fn the_episode_list_cycles_instances_bowls_and_seeds() -> Result<(), TaskError> 
         .count();
     assert_eq!(bowls.len(), all_bowls);
     assert!(pour.iter().all(|p| p.distractors.is_empty()));
+    // With cups times bowls episodes every cup meets every bowl, on the test split as on the
+    // novel one, whose 100 episodes meet all of its bowls.
+    for split in [Split::Test, Split::Novel] {
+        let count = |category: Category| {
+            all_instances()
+                .into_iter()
+                .filter(|o| o.category == category && o.split == split)
+                .count()
+        };
+        let (cups, bowls) = (count(Category::WineCup), count(Category::Bowl));
+        let pour = plan_episodes(&BenchOptions {
+            episodes: cups * bowls,
+            categories: vec![Category::WineCup],
+            split,
+            ..BenchOptions::new(BenchTask::Pour)
+        })?;
+        let pairs: std::collections::BTreeSet<(&str, &str)> = pour
+            .iter()
+            .filter_map(|p| Some((p.instance.as_str(), p.bowl.as_deref()?)))
+            .collect();
+        assert_eq!(pairs.len(), cups * bowls, "{split:?}");
+        let hundred = plan_episodes(&BenchOptions {
+            episodes: 100,
+            categories: vec![Category::WineCup],
+            split,
+            ..BenchOptions::new(BenchTask::Pour)
+        })?;
+        let used: std::collections::BTreeSet<&str> =
+            hundred.iter().filter_map(|p| p.bowl.as_deref()).collect();
+        assert_eq!(used.len(), bowls, "{split:?}");
+    }
     // Another seed, other episode seeds; the same seed, the same list.
     let again = plan_episodes(&options)?;
     assert_eq!(

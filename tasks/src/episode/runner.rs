@@ -4,7 +4,7 @@
 use clearbench_perception::{Detection, Observation};
 use clearbench_robot::fetch::{
     FINGER_FACE_INSET_M, GRIPPER_LINK, HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, IDLE_IN_TABLE_TASKS,
-    READY, SHOULDER_PAN_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK,
+    READY, SHOULDER_PAN_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK, WRIST_FLEX_JOINT,
 };
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
@@ -26,8 +26,20 @@ use super::{EpisodeOutcome, EpisodeProfile, EpisodeRun, ExternalEstimator, PoseE
 use crate::record::{EventLevel, LoggedBox, Recorder};
 use crate::{ArmController, GripHold, TaskError};
 
-/// How long the arm takes from tucked to ready, s.
+/// How long the arm takes from tucked to ready, s: into the ready shape beside the robot,
+/// then turned to the front, each half of it; and the wrist lowered last.
 const RAISE_ARM_SECS: f64 = 2.5;
+
+/// How long the wrist takes from its swept angle down to the ready pose's, s (the turn of
+/// 1 rad under the Fetch wrist's 2.3 rad/s).
+const LOWER_WRIST_SECS: f64 = 1.0;
+
+/// The wrist's flex while the arm turns from the side to the front, rad: the gripper tipped
+/// up, about 1.2 m high and 0.66 m out, the wrist joint 0.96 m high and 0.50 m out, in front
+/// of the objects. At the ready pose's −1.0 the gripper sweeps level 24 cm above the table
+/// through the objects' region and knocked over the 22 cm wine glass (`wine_cup_35`, every
+/// one of its pours, oracle or TransNet).
+const SWEEP_WRIST_FLEX_RAD: f64 = -2.0;
 
 /// How long a lifted object is held before the pick is judged, s.
 const HOLD_CHECK_SECS: f64 = 1.0;
@@ -51,6 +63,28 @@ fn grasp_height_fraction(category: Category) -> f64 {
         Category::WineCup => 0.72,
         Category::Bowl | Category::WaterCup => 0.5,
     }
+}
+
+/// The joint-space moves that raise the arm from `from` (where it looked, tucked) to `ready`,
+/// each with its duration, s: into the ready shape while still turned to the side (beside
+/// the robot, clear of the table) with the gripper tipped up; turned to the front so; then
+/// the wrist lowered into the ready pose, the gripper swinging down from above the objects.
+pub(crate) fn raise_path(
+    model: &RobotModel,
+    ready: &DVector<f64>,
+    from: &DVector<f64>,
+) -> Result<Vec<(DVector<f64>, f64)>, clearbench_robot::RobotError> {
+    let pan = model.dof_of(SHOULDER_PAN_JOINT)?;
+    let wrist = model.dof_of(WRIST_FLEX_JOINT)?;
+    let mut front = ready.clone();
+    front[wrist] = SWEEP_WRIST_FLEX_RAD;
+    let mut beside = front.clone();
+    beside[pan] = from[pan];
+    Ok(vec![
+        (beside, RAISE_ARM_SECS / 2.0),
+        (front, RAISE_ARM_SECS / 2.0),
+        (ready.clone(), LOWER_WRIST_SECS),
+    ])
 }
 
 /// What one look of the head camera gave: the detections, and the renderer's truth of the
@@ -326,17 +360,14 @@ impl<'a> Runner<'a> {
         Ok(())
     }
 
-    /// Raises the arm from where it looked to the ready pose, in joint space: first into
-    /// the ready shape while still turned to the side (beside the robot, clear of the table),
-    /// then turned to the front at the ready height, above the objects.
+    /// Raises the arm from where it looked to the ready pose, in joint space (see
+    /// [`raise_path`]).
     pub fn raise_arm(&mut self) -> Result<(), TaskError> {
         self.event(EventLevel::Info, "phase: raise arm");
-        let pan = self.model.dof_of(SHOULDER_PAN_JOINT)?;
-        let mut beside = self.ready.clone();
-        beside[pan] = self.controller.commanded()[pan];
-        for target in [beside, self.ready.clone()] {
+        let path = raise_path(&self.model, &self.ready, self.controller.commanded())?;
+        for (target, secs) in path {
             self.controller
-                .move_joints(&mut self.world, &target, RAISE_ARM_SECS / 2.0)?;
+                .move_joints(&mut self.world, &target, secs)?;
         }
         Ok(())
     }
@@ -498,4 +529,88 @@ pub(crate) fn tilt_deg(pose: &Isometry3<f64>) -> f64 {
     (pose.rotation * Vector3::z())
         .angle(&Vector3::z())
         .to_degrees()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clearbench_robot::PackagePath;
+    use clearbench_robot::{KinematicsData, forward_kinematics};
+
+    /// The lowest point of the arm (its links' origins and the midpoints between each and its
+    /// parent) over the objects' part of the table along the straight joint-space move from
+    /// `a` to `b`, m above the table top.
+    fn lowest_over_objects(
+        model: &RobotModel,
+        a: &DVector<f64>,
+        b: &DVector<f64>,
+    ) -> Result<f64, TaskError> {
+        let table_z = clearbench_sim::TableSpec::default().top_z();
+        let shoulder = model.link_id("shoulder_pan_link")?;
+        let arm: Vec<usize> = model.subtree_links(shoulder).to_vec();
+        let parent_of = |link: usize| {
+            model
+                .joints
+                .iter()
+                .find(|j| j.child == link)
+                .map(|j| j.parent)
+        };
+        let mut data = KinematicsData::new(model);
+        let mut lowest = f64::INFINITY;
+        for k in 0..=60 {
+            let q = a + (b - a) * (k as f64 / 60.0);
+            forward_kinematics(model, &Isometry3::identity(), &q, &mut data);
+            for &link in &arm {
+                let here = data.world_from_link[link].translation.vector;
+                let mut points = vec![here];
+                if let Some(parent) = parent_of(link) {
+                    points.push((here + data.world_from_link[parent].translation.vector) / 2.0);
+                }
+                for p in points {
+                    if (0.6..=1.1).contains(&p.x) && p.y.abs() <= 0.45 {
+                        lowest = lowest.min(p.z - table_z);
+                    }
+                }
+            }
+        }
+        Ok(lowest)
+    }
+
+    /// How far the arm's body reaches below its links' origins, m.
+    const BODY_M: f64 = 0.05;
+
+    #[test]
+    fn the_arm_turns_to_the_front_above_the_tallest_object() -> Result<(), TaskError> {
+        let doc = UrdfDocument::load(&crate::default_fetch_urdf(), &PackagePath::with_env([]))?;
+        let model = doc.model()?;
+        let head = [(HEAD_TILT_JOINT, TABLE_VIEW_HEAD_TILT_RAD)];
+        let ready = model.configuration_from_named(READY.into_iter().chain(head))?;
+        let look = model.configuration_from_named(TUCK.into_iter().chain(head))?;
+        let path = raise_path(&model, &ready, &look)?;
+        assert_eq!(path.last().map(|(q, _)| q), Some(&ready));
+        // The library's tallest object stands 22 cm: the moves that turn the arm clear it
+        // with room for the arm's body about its links' origins (the gripper is 13 cm wide
+        // and 6 cm high about its axis; 5 cm, and a margin).
+        let tallest = clearbench_sim::objects::all_instances()
+            .iter()
+            .map(|spec| clearbench_sim::objects::ObjectModel::new(spec).size()[2])
+            .fold(0.0, f64::max);
+        let mut from = look.clone();
+        for (to, _) in &path[..2] {
+            let lowest = lowest_over_objects(&model, &from, to)?;
+            assert!(
+                lowest > tallest + BODY_M,
+                "{lowest:.3} m over {tallest:.3} m"
+            );
+            from = to.clone();
+        }
+        // Turned with the wrist of the ready pose, as it was, the arm's body passes at the
+        // tallest object's height: what knocked it over.
+        let pan = model.dof_of(SHOULDER_PAN_JOINT)?;
+        let mut beside = ready.clone();
+        beside[pan] = look[pan];
+        let level = lowest_over_objects(&model, &beside, &ready)?;
+        assert!(level < tallest + BODY_M, "{level:.3} m over {tallest:.3} m");
+        Ok(())
+    }
 }
