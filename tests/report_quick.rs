@@ -58,6 +58,7 @@ fn the_quick_report_writes_every_table_and_reuses_its_parts() {
         "| d415 |",
         "pick-place   water_cup ",
         "pour         wine_cup ",
+        "### pour with baseline",
     ] {
         assert!(text.contains(row), "no {row:?} in the report:\n{text}");
     }
