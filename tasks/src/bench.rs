@@ -351,11 +351,9 @@ pub(crate) fn plan_episodes(options: &BenchOptions) -> Result<Vec<Planned>, Task
                 .into(),
         ));
     }
-    // The episode list: per category, instances of the split in turn; pick-and-place scenes
-    // hold 0–2 distractors of the split besides. Pouring gives cup `i` of round `r` (the
-    // cups come round every `n` episodes) bowl `i + r`: each cup meets every bowl within
-    // `n × bowls` episodes and a round of cups spreads over the bowls (one bowl per round
-    // instead left all but `episodes / n` bowls unused on a split with many cups).
+    // Pouring gives cup `i` of round `r` (the cups come round every `n` episodes) bowl
+    // `i + r`, so that a round of cups spreads over the bowls (one bowl per round left all
+    // but `episodes / n` bowls unused on a split with many cups).
     let everything: Vec<String> = instances
         .iter()
         .filter(|o| o.split == options.split)

@@ -579,38 +579,20 @@ fn sensors(cx: &mut Context) -> Result<(), TaskError> {
 /// and the baseline (predicted masks), seed 0.
 fn robot(cx: &mut Context, split: Split, name: &'static str) -> Result<(), TaskError> {
     let (pick, pour, jobs) = (cx.scale.pick_episodes, cx.scale.pour_episodes, cx.jobs);
-    let runs: Vec<(BenchTask, PoseSource, usize)> = vec![
-        (BenchTask::PickPlace, PoseSource::Oracle, pick),
-        (
-            BenchTask::PickPlace,
-            PoseSource::Transnet {
-                masks: Masks::Predicted,
-            },
-            pick,
-        ),
-        (
-            BenchTask::PickPlace,
-            PoseSource::Baseline {
-                masks: Masks::Predicted,
-            },
-            pick,
-        ),
-        (BenchTask::Pour, PoseSource::Oracle, pour),
-        (
-            BenchTask::Pour,
-            PoseSource::Transnet {
-                masks: Masks::Predicted,
-            },
-            pour,
-        ),
-        (
-            BenchTask::Pour,
-            PoseSource::Baseline {
-                masks: Masks::Predicted,
-            },
-            pour,
-        ),
+    let sources = [
+        PoseSource::Oracle,
+        PoseSource::Transnet {
+            masks: Masks::Predicted,
+        },
+        PoseSource::Baseline {
+            masks: Masks::Predicted,
+        },
     ];
+    let runs: Vec<(BenchTask, PoseSource, usize)> =
+        [(BenchTask::PickPlace, pick), (BenchTask::Pour, pour)]
+            .into_iter()
+            .flat_map(|(task, episodes)| sources.map(|source| (task, source, episodes)))
+            .collect();
     let described: Vec<Value> = runs
         .iter()
         .map(|(task, source, episodes)| json!([task.name(), source, episodes]))

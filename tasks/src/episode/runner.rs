@@ -549,11 +549,9 @@ mod tests {
         let shoulder = model.link_id("shoulder_pan_link")?;
         let arm: Vec<usize> = model.subtree_links(shoulder).to_vec();
         let parent_of = |link: usize| {
-            model
-                .joints
-                .iter()
-                .find(|j| j.child == link)
-                .map(|j| j.parent)
+            model.links[link]
+                .parent_joint
+                .map(|j| model.joints[j].parent)
         };
         let mut data = KinematicsData::new(model);
         let mut lowest = f64::INFINITY;
