@@ -152,7 +152,10 @@ impl Bvh {
         #[cfg(target_arch = "x86_64")]
         if let Some(simd) = self.avx {
             // The traversal, inlined into a function compiled with AVX.
-            return simd.vectorize(|| self.traverse(ray, t_min, t_max, accept, stack, simd));
+            return simd.vectorize(
+                #[inline(always)]
+                || self.traverse(ray, t_min, t_max, accept, stack, simd),
+            );
         }
         self.traverse(ray, t_min, t_max, accept, stack, Halves)
     }

@@ -1,19 +1,24 @@
 //! Semi-global stereo matching on census costs: from a rectified pair of 8-bit images to the
 //! left image's disparity.
 //!
-//! The steps, each over the whole image before the next:
+//! The steps:
 //! 1. a census transform of each image (a bit per window pixel darker than the centre);
 //! 2. the Hamming cost of every pixel at every disparity, pixel `x` of the left image against
 //!    pixel `x − d` of the right;
-//! 3. semi-global aggregation (Hirschmüller 2008) along 4 paths, left–right, right–left,
-//!    top–bottom and bottom–top: `L(p, d) = C(p, d) + min(L(p−r, d), L(p−r, d±1) + P1,
-//!    min_k L(p−r, k) + P2) − min_k L(p−r, k)`, summed;
-//! 4. winner-takes-all with a uniqueness ratio, a parabola through the best summed cost and
-//!    its neighbours for the sub-pixel disparity, and a left–right check against the right
-//!    image's disparity taken from the same sums;
+//! 3. semi-global aggregation (Hirschmüller 2008) along 4 paths, top–bottom and bottom–top
+//!    over the whole image first, then per row right–left and left–right:
+//!    `L(p, d) = C(p, d) + min(L(p−r, d), L(p−r, d±1) + P1, min_k L(p−r, k) + P2) −
+//!    min_k L(p−r, k)`, summed;
+//! 4. in the same row pass, winner-takes-all with a uniqueness ratio, a parabola through the
+//!    best summed cost and its neighbours for the sub-pixel disparity, and a left–right
+//!    check against the right image's disparity taken from the same sums (a row's totals
+//!    stay in its buffer);
 //! 5. a median over the valid disparities around each valid pixel.
 //!
-//! Costs and sums are `i16` so that the aggregation's inner loops are plain SIMD minima.
+//! Costs and sums are `i16` so that the aggregation's inner loops are plain SIMD minima. The
+//! loops are compiled with AVX2 and POPCNT where the processor has them (through `pulp`,
+//! checked at run time): each closure handed to `with_simd` is `#[inline(always)]`, or it
+//! would be compiled apart, for the baseline processor.
 
 use rayon::prelude::*;
 
@@ -38,8 +43,10 @@ pub struct MatcherParams {
     pub median_px: usize,
 }
 
-/// `f`, compiled with AVX2 and POPCNT where the CPU has them (pulp checks at run time);
-/// the functions `f` calls are `#[inline(always)]`, so that they are compiled so too.
+/// `f`, compiled with AVX2 and POPCNT where the CPU has them (pulp checks at run time):
+/// `f` itself and the functions it calls must be `#[inline(always)]`, so that they are
+/// compiled into pulp's function with those features (a closure that is not is compiled on
+/// its own, for the baseline processor, as the whole matcher was until this was found).
 #[inline(always)]
 fn with_simd<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
@@ -86,15 +93,16 @@ impl StereoMatcher {
             .par_chunks_mut(w * nd)
             .zip(self.census_left.par_chunks(w))
             .zip(self.census_right.par_chunks(w))
-            .for_each(|((cost, left), right)| with_simd(|| row_costs(left, right, nd, bits, cost)));
+            .for_each(|((cost, left), right)| {
+                with_simd(
+                    #[inline(always)]
+                    || row_costs(left, right, nd, bits, cost),
+                )
+            });
         fit(&mut self.sum, w * h * nd, 0);
-        aggregate_rows(&self.cost, [w, h], nd, params, &mut self.sum);
         aggregate_columns(&self.cost, [w, h], nd, params, &mut self.sum);
         fit(&mut self.raw, w * h, 0.0);
-        self.raw
-            .par_chunks_mut(w)
-            .zip(self.sum.par_chunks(w * nd))
-            .for_each(|(out, sums)| with_simd(|| select_row(sums, nd, params, out)));
+        rows_and_selection(&self.cost, &self.sum, [w, h], params, &mut self.raw);
         fit(disparity, w * h, 0.0);
         median(&self.raw, [w, h], params.median_px, disparity);
     }
@@ -103,30 +111,39 @@ impl StereoMatcher {
 /// The census transform: for every pixel, a bit per other pixel of the window around it,
 /// set where that pixel is darker than the centre. The window is clamped to the image.
 fn census(image: &[u8], [w, h]: [usize; 2], [cw, ch]: [usize; 2], out: &mut [u64]) {
-    let (rx, ry) = (cw / 2, ch / 2);
     out.par_chunks_mut(w).enumerate().for_each(|(y, codes)| {
-        let centre = &image[y * w..(y + 1) * w];
-        // The window's rows with their ends repeated `rx` times: every shift is a slice.
-        let mut padded = vec![0u8; w + 2 * rx];
-        codes.fill(0);
-        for dy in 0..ch {
-            let yy = (y + dy).saturating_sub(ry).min(h - 1);
-            let line = &image[yy * w..(yy + 1) * w];
-            padded[..rx].fill(line[0]);
-            padded[rx..rx + w].copy_from_slice(line);
-            padded[rx + w..].fill(line[w - 1]);
-            for dx in 0..cw {
-                if dx == rx && dy == ry {
-                    continue;
-                }
-                // One comparison for the whole row at a time, so that the loop vectorises.
-                let shifted = &padded[dx..dx + w];
-                for ((code, &n), &c) in codes.iter_mut().zip(shifted).zip(centre) {
-                    *code = (*code << 1) | u64::from(n < c);
-                }
+        with_simd(
+            #[inline(always)]
+            || census_row(image, [w, h], [cw, ch], y, codes),
+        )
+    });
+}
+
+/// The census codes of row `y` into `out`.
+#[inline(always)]
+fn census_row(image: &[u8], [w, h]: [usize; 2], [cw, ch]: [usize; 2], y: usize, out: &mut [u64]) {
+    let (rx, ry) = (cw / 2, ch / 2);
+    let centre = &image[y * w..(y + 1) * w];
+    // The window's rows with their ends repeated `rx` times: every shift is a slice.
+    let mut padded = vec![0u8; w + 2 * rx];
+    out.fill(0);
+    for dy in 0..ch {
+        let yy = (y + dy).saturating_sub(ry).min(h - 1);
+        let line = &image[yy * w..(yy + 1) * w];
+        padded[..rx].fill(line[0]);
+        padded[rx..rx + w].copy_from_slice(line);
+        padded[rx + w..].fill(line[w - 1]);
+        for dx in 0..cw {
+            if dx == rx && dy == ry {
+                continue;
+            }
+            // One comparison for the whole row at a time, so that the loop vectorises.
+            let shifted = &padded[dx..dx + w];
+            for ((code, &n), &c) in out.iter_mut().zip(shifted).zip(centre) {
+                *code = (*code << 1) | u64::from(n < c);
             }
         }
-    });
+    }
 }
 
 /// One row's Hamming costs, `nd` per pixel; a disparity that leaves the right image costs
@@ -176,28 +193,41 @@ fn path_buffer(nd: usize) -> Vec<i16> {
     vec![FAR; nd + 2]
 }
 
-/// The two horizontal paths of every row, written into `sum` (which they start).
-fn aggregate_rows(
+/// The two horizontal paths of every row added to its vertical sums, and the row's
+/// disparities selected from the total, into `raw`: the totals stay in a row's buffer and
+/// never go back to memory.
+fn rows_and_selection(
     cost: &[u8],
+    vertical: &[i16],
     [w, _h]: [usize; 2],
-    nd: usize,
     params: &MatcherParams,
-    sum: &mut [i16],
+    raw: &mut [f32],
 ) {
-    let (p1, p2) = (params.p1, params.p2);
-    sum.par_chunks_mut(w * nd)
+    let nd = params.disparities;
+    raw.par_chunks_mut(w)
+        .zip(vertical.par_chunks(w * nd))
         .zip(cost.par_chunks(w * nd))
-        .for_each(|(sums, costs)| with_simd(|| row_paths(sums, costs, nd, p1, p2)));
+        .for_each_init(Vec::new, |total, ((out, vertical), costs)| {
+            with_simd(
+                #[inline(always)]
+                || {
+                    row_paths(total, vertical, costs, nd, params.p1, params.p2);
+                    select_row(total, nd, params, out);
+                },
+            )
+        });
 }
 
-/// Both horizontal paths of one row: the left-to-right one written into `sums`, the
-/// right-to-left one added.
+/// One row's total: its vertical sums `vertical` plus both horizontal paths, into `total`.
+/// The right-to-left path is written first, and the left-to-right one adds itself and the
+/// vertical sums.
 #[inline(always)]
-fn row_paths(sums: &mut [i16], costs: &[u8], nd: usize, p1: i16, p2: i16) {
+fn row_paths(total: &mut Vec<i16>, vertical: &[i16], costs: &[u8], nd: usize, p1: i16, p2: i16) {
     let w = costs.len() / nd;
+    fit(total, w * nd, 0);
     let (mut prev, mut cur) = (path_buffer(nd), path_buffer(nd));
     let mut prev_min = 0;
-    for forward in [true, false] {
+    for forward in [false, true] {
         for k in 0..w {
             let x = if forward { k } else { w - 1 - k };
             let c = &costs[x * nd..(x + 1) * nd];
@@ -206,13 +236,14 @@ fn row_paths(sums: &mut [i16], costs: &[u8], nd: usize, p1: i16, p2: i16) {
             } else {
                 path_step(c, &prev, prev_min, &mut cur, p1, p2)
             };
-            let out = &mut sums[x * nd..(x + 1) * nd];
+            let out = &mut total[x * nd..(x + 1) * nd];
             if forward {
-                out.copy_from_slice(&cur[1..=nd]);
-            } else {
-                for (s, l) in out.iter_mut().zip(&cur[1..=nd]) {
-                    *s += l;
+                let v = &vertical[x * nd..(x + 1) * nd];
+                for ((s, l), v) in out.iter_mut().zip(&cur[1..=nd]).zip(v) {
+                    *s += l + v;
                 }
+            } else {
+                out.copy_from_slice(&cur[1..=nd]);
             }
             std::mem::swap(&mut prev, &mut cur);
         }
@@ -222,7 +253,8 @@ fn row_paths(sums: &mut [i16], costs: &[u8], nd: usize, p1: i16, p2: i16) {
 /// Columns one task of the vertical paths takes.
 const COLUMN_BLOCK: usize = 32;
 
-/// The two vertical paths of every column, added to `sum`; columns in blocks, in parallel.
+/// The two vertical paths of every column, written into `sum` (the first path) and added to
+/// it (the second); columns in blocks, in parallel.
 fn aggregate_columns(
     cost: &[u8],
     [w, h]: [usize; 2],
@@ -240,14 +272,17 @@ fn aggregate_columns(
         }
     }
     parts.into_par_iter().enumerate().for_each(|(b, mut rows)| {
-        with_simd(|| {
-            column_paths(&mut rows, cost, [w, h], b * COLUMN_BLOCK, nd, p1, p2);
-        })
+        with_simd(
+            #[inline(always)]
+            || {
+                column_paths(&mut rows, cost, [w, h], b * COLUMN_BLOCK, nd, p1, p2);
+            },
+        )
     });
 }
 
-/// Both vertical paths of the columns from `x0` whose slices of every row are `rows`,
-/// added to them.
+/// Both vertical paths of the columns from `x0` whose slices of every row are `rows`: the
+/// top-to-bottom one written into them, the bottom-to-top one added.
 #[inline(always)]
 fn column_paths(
     rows: &mut [&mut [i16]],
@@ -274,8 +309,13 @@ fn column_paths(
                 } else {
                     path_step(c, &prev[j], prev_min[j], &mut cur[j], p1, p2)
                 };
-                for (s, l) in sums[j * nd..(j + 1) * nd].iter_mut().zip(&cur[j][1..=nd]) {
-                    *s += l;
+                let out = &mut sums[j * nd..(j + 1) * nd];
+                if pass == 0 {
+                    out.copy_from_slice(&cur[j][1..=nd]);
+                } else {
+                    for (s, l) in out.iter_mut().zip(&cur[j][1..=nd]) {
+                        *s += l;
+                    }
                 }
             }
             std::mem::swap(&mut prev, &mut cur);
@@ -354,8 +394,18 @@ fn median(raw: &[f32], [w, h]: [usize; 2], side: usize, out: &mut [f32]) {
     }
     let r = side / 2;
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let interior = side == 3 && (1..h - 1).contains(&y) && w > 2;
+        if interior {
+            with_simd(
+                #[inline(always)]
+                || median_3x3_row(raw, w, y, &mut row[1..w - 1]),
+            );
+        }
         let mut window = Vec::with_capacity(side * side);
         for (x, out) in row.iter_mut().enumerate() {
+            if interior && (1..w - 1).contains(&x) {
+                continue;
+            }
             *out = 0.0;
             if raw[y * w + x] == 0.0 {
                 continue;
@@ -373,6 +423,76 @@ fn median(raw: &[f32], [w, h]: [usize; 2], side: usize, out: &mut [f32]) {
             *out = window[window.len() / 2];
         }
     });
+}
+
+/// A 9-input sorting network (25 compare-exchanges; checked by the 0–1 principle in the
+/// tests).
+#[rustfmt::skip]
+const NETWORK_9: [(usize, usize); 25] = [
+    (0, 1), (3, 4), (6, 7), (1, 2), (4, 5), (7, 8), (0, 1), (3, 4), (6, 7), (0, 3), (3, 6),
+    (0, 3), (1, 4), (4, 7), (1, 4), (2, 5), (5, 8), (2, 5), (1, 3), (5, 7), (2, 6), (4, 6),
+    (2, 4), (2, 3), (5, 6),
+];
+
+/// The 3×3 medians of the valid values around pixels `1..w − 1` of interior row `y`, into
+/// `out`, eight pixels at a time and without branches, so that the loops vectorise: the
+/// invalid values sort last as infinities, and the median is picked by the count of valid
+/// ones; 0 where the centre is invalid.
+#[inline(always)]
+fn median_3x3_row(raw: &[f32], w: usize, y: usize, out: &mut [f32]) {
+    let rows = [
+        &raw[(y - 1) * w..y * w],
+        &raw[y * w..(y + 1) * w],
+        &raw[(y + 1) * w..(y + 2) * w],
+    ];
+    let mut chunks = out.chunks_exact_mut(MEDIAN_LANES);
+    for (c, chunk) in chunks.by_ref().enumerate() {
+        if let Ok(chunk) = <&mut [f32; MEDIAN_LANES]>::try_from(chunk) {
+            median_3x3_lanes(&rows, c * MEDIAN_LANES, chunk);
+        }
+    }
+    let start = out.len() - out.len() % MEDIAN_LANES;
+    for (i, out) in out[start..].iter_mut().enumerate() {
+        median_3x3_lanes(&rows, start + i, std::array::from_mut(out));
+    }
+}
+
+/// Pixels a step of [`median_3x3_row`] takes (a 256-bit register of `f32`).
+const MEDIAN_LANES: usize = 8;
+
+/// The medians of `L` consecutive outputs from output `i` (pixel `i + 1`, whose window
+/// starts at column `i` of `rows`).
+#[inline(always)]
+fn median_3x3_lanes<const L: usize>(rows: &[&[f32]; 3], i: usize, out: &mut [f32; L]) {
+    let mut v = [[0.0f32; L]; 9];
+    let mut valid = [0u32; L];
+    for (k, lanes) in v.iter_mut().enumerate() {
+        let source = &rows[k / 3][i + k % 3..i + k % 3 + L];
+        for ((slot, &value), count) in lanes.iter_mut().zip(source).zip(&mut valid) {
+            *slot = if value > 0.0 { value } else { f32::INFINITY };
+            *count += u32::from(value > 0.0);
+        }
+    }
+    for (a, b) in NETWORK_9 {
+        // `a < b` in every pair.
+        let (low, high) = v.split_at_mut(b);
+        for (x, y) in low[a].iter_mut().zip(high[0].iter_mut()) {
+            let (lo, hi) = (x.min(*y), x.max(*y));
+            *x = lo;
+            *y = hi;
+        }
+    }
+    let centre = &rows[1][i + 1..i + 1 + L];
+    for l in 0..L {
+        let middle = valid[l] / 2;
+        let mut median = 0.0;
+        for (k, lanes) in v.iter().enumerate() {
+            if k as u32 == middle {
+                median = lanes[l];
+            }
+        }
+        out[l] = if centre[l] > 0.0 { median } else { 0.0 };
+    }
 }
 
 #[cfg(test)]
@@ -430,6 +550,56 @@ mod tests {
             "{exact} of {} within 0.25 px of {shift}",
             inner.len()
         );
+    }
+
+    #[test]
+    fn the_nine_input_network_sorts_every_zero_one_input() {
+        for bits in 0u32..512 {
+            let mut v: Vec<u32> = (0..9).map(|k| (bits >> k) & 1).collect();
+            for (i, j) in NETWORK_9 {
+                let (lo, hi) = (v[i].min(v[j]), v[i].max(v[j]));
+                v[i] = lo;
+                v[j] = hi;
+            }
+            assert!(
+                v.windows(2).all(|p| p[0] <= p[1]),
+                "input {bits:09b} gives {v:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_3x3_median_is_the_sorted_window_s_middle() {
+        // Valid and invalid values mixed, ties included.
+        let (w, h) = (9, 7);
+        let mut state = 11u64;
+        let raw: Vec<f32> = (0..w * h)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1);
+                let k = (state >> 59) as f32;
+                if k < 10.0 { 0.0 } else { k / 4.0 }
+            })
+            .collect();
+        let mut fast = vec![0.0; w * h];
+        median(&raw, [w, h], 3, &mut fast);
+        for y in 0..h {
+            for x in 0..w {
+                let mut window: Vec<f32> = (y.saturating_sub(1)..(y + 2).min(h))
+                    .flat_map(|yy| (x.saturating_sub(1)..(x + 2).min(w)).map(move |xx| (xx, yy)))
+                    .map(|(xx, yy)| raw[yy * w + xx])
+                    .filter(|&v| v > 0.0)
+                    .collect();
+                window.sort_by(f32::total_cmp);
+                let expected = if raw[y * w + x] > 0.0 {
+                    window[window.len() / 2]
+                } else {
+                    0.0
+                };
+                assert_eq!(fast[y * w + x], expected, "pixel ({x}, {y})");
+            }
+        }
     }
 
     #[test]
