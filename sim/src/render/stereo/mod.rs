@@ -54,6 +54,8 @@ pub(in crate::render) struct StereoScratch {
     ir_frame: Option<Frame>,
     matcher: StereoMatcher,
     pattern: Option<Pattern>,
+    /// The registration's images of all row bands but the first.
+    bands: Vec<Vec<f32>>,
 }
 
 /// Texels of the pattern image per pattern pixel, along each axis.
@@ -344,6 +346,7 @@ pub(in crate::render) fn stereo_depth(
         &ir_camera,
         &frame.camera,
         &color_from_left,
+        &mut own.bands,
         &mut frame.depth_raw,
     );
     frame.stereo = Some(stereo);
@@ -356,17 +359,69 @@ const FOOTPRINT_GROWTH_PX: f64 = 0.1;
 /// Depth of the left imager registered into the colour camera: each valid left pixel's
 /// footprint (its corners unprojected at its depth) is projected into the colour image and
 /// the nearest depth kept per colour pixel; 0 where no left pixel lands.
+///
+/// The left image is cut into a band of rows per thread, each splatted into an image of
+/// its own (the first into `out`, the others into `bands`), and the images are merged by
+/// the nearest depth: the same result as one pass, since the nearest of many is the same in
+/// any order.
 fn register(
     depth_left: &[f32],
     ir: &CameraSpec,
     color: &CameraSpec,
     color_from_left: &Isometry3<f64>,
+    bands: &mut Vec<Vec<f32>>,
     out: &mut [f32],
 ) {
-    let (w, h) = (ir.width_px as usize, ir.height_px as usize);
+    let h = ir.height_px as usize;
+    let count = rayon::current_num_threads().clamp(1, h.max(1));
+    let rows = h.div_ceil(count);
+    bands.resize_with(count - 1, Vec::new);
+    for band in bands.iter_mut() {
+        fit(band, out.len(), 0.0);
+    }
+    let mut images: Vec<&mut [f32]> = std::iter::once(out)
+        .chain(bands.iter_mut().map(|b| b.as_mut_slice()))
+        .collect();
+    images.par_iter_mut().enumerate().for_each(|(k, image)| {
+        let first = k * rows;
+        splat_rows(
+            depth_left,
+            ir,
+            color,
+            color_from_left,
+            first..(first + rows).min(h),
+            image,
+        );
+    });
+    let Some((out, others)) = images.split_first_mut() else {
+        return;
+    };
+    let cw = color.width_px as usize;
+    out.par_chunks_mut(cw).enumerate().for_each(|(y, row)| {
+        for other in others.iter() {
+            for (slot, &depth) in row.iter_mut().zip(&other[y * cw..(y + 1) * cw]) {
+                if depth != 0.0 && (*slot == 0.0 || depth < *slot) {
+                    *slot = depth;
+                }
+            }
+        }
+    });
+}
+
+/// [`register`]'s splatting of the left image's rows `rows` into `out`, which it clears
+/// first.
+fn splat_rows(
+    depth_left: &[f32],
+    ir: &CameraSpec,
+    color: &CameraSpec,
+    color_from_left: &Isometry3<f64>,
+    rows: std::ops::Range<usize>,
+    out: &mut [f32],
+) {
+    let w = ir.width_px as usize;
     let (cw, ch) = (color.width_px as i64, color.height_px as i64);
     out.fill(0.0);
-    for v in 0..h {
+    for v in rows {
         for u in 0..w {
             let z = depth_left[v * w + u] as f64;
             if z <= 0.0 {
