@@ -186,6 +186,7 @@ impl Renderer {
             illumination: Illumination::Visible(scene.light),
             profile,
             seed,
+            radiance_only: false,
         };
         render_with(scene, camera, world_from_camera, pass, scratch, frame);
         match profile {
@@ -216,6 +217,9 @@ pub(super) struct Pass<'a> {
     pub(super) illumination: Illumination<'a>,
     pub(super) profile: DepthProfile,
     pub(super) seed: u64,
+    /// Only the linear radiance (`Scratch::linear`) is wanted, as of a stereo sensor's IR
+    /// imagers: the frame's images, ground truth and objects are left as they were.
+    pub(super) radiance_only: bool,
 }
 
 /// One pass of the tracer: `frame` from `camera` at `world_from_camera`. The final linear
@@ -232,6 +236,7 @@ pub(super) fn render_with(
         illumination,
         profile,
         seed,
+        radiance_only,
     } = pass;
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     frame.camera = *camera;
@@ -289,6 +294,10 @@ pub(super) fn render_with(
         visibility,
     );
     frame.rays_cast = traced + points.len() as u64;
+    if radiance_only {
+        add_light(w, linear, queries, &offsets, visibility);
+        return;
+    }
     finish_rows(frame, linear, queries, &offsets, visibility, profile, seed);
     frame.objects.clear();
     frame
@@ -376,6 +385,7 @@ impl RenderScene {
             illumination,
             profile,
             seed,
+            radiance_only,
         } = pass;
         let w = out.depth_raw.len();
         let [x_axis, y_axis, z_axis] = eye.axes;
@@ -391,13 +401,15 @@ impl RenderScene {
                 origin: eye.origin,
                 direction: (x_axis * x + y_axis * y + z_axis) / length,
             };
-            out.depth_raw[u] = 0.0;
-            out.depth_gt[u] = 0.0;
-            out.depth_opaque[u] = 0.0;
-            out.instance[u] = 0;
-            out.category[u] = 0;
-            out.normal[u] = [0.0; 3];
-            out.transparent[u] = false;
+            if !radiance_only {
+                out.depth_raw[u] = 0.0;
+                out.depth_gt[u] = 0.0;
+                out.depth_opaque[u] = 0.0;
+                out.instance[u] = 0;
+                out.category[u] = 0;
+                out.normal[u] = [0.0; 3];
+                out.transparent[u] = false;
+            }
             if hits.triangle[k] == u32::MAX {
                 out.linear[u] = illumination.background(ray.direction);
                 continue;
@@ -416,6 +428,9 @@ impl RenderScene {
                 stack: &mut stack,
             };
             out.linear[u] = self.shade(&ray, &hit, MAX_BOUNCES, 1.0, Vec3::ONE, &mut tracer);
+            if radiance_only {
+                continue;
+            }
             let geometric = self.normals[hit.triangle as usize];
             let facing = if geometric.dot(ray.direction) < 0.0 {
                 geometric
@@ -475,6 +490,32 @@ fn gather_shadow_points(queries: &[Vec<ShadowQuery>], points: &mut Vec<Vec3>) ->
     offsets
 }
 
+/// Adds to row `v` of the linear radiance (`w` wide) its shadow queries' light.
+#[inline(always)]
+fn add_row_light(v: usize, w: usize, linear: &mut [Vec3], queries: &[ShadowQuery], light: &[f32]) {
+    for (query, light) in queries.iter().zip(light) {
+        linear[query.pixel as usize - v * w] += query.gain * *light;
+    }
+}
+
+/// Each row adds its points' light: all a radiance-only pass needs.
+fn add_light(
+    w: usize,
+    linear: &mut [Vec3],
+    queries: &[Vec<ShadowQuery>],
+    offsets: &[usize],
+    visibility: &[f32],
+) {
+    linear
+        .par_chunks_mut(w)
+        .zip(queries.par_iter())
+        .zip(offsets)
+        .enumerate()
+        .for_each(|(v, ((linear, queries), &offset))| {
+            add_row_light(v, w, linear, queries, &visibility[offset..]);
+        });
+}
+
 /// Each row adds its points' light and converts to sRGB, and with the `l515` profile blends
 /// its flying pixels.
 fn finish_rows(
@@ -501,9 +542,7 @@ fn finish_rows(
         .zip(offsets)
         .enumerate()
         .for_each(|(v, ((((rgb, linear), raw), queries), &offset))| {
-            for (query, light) in queries.iter().zip(&visibility[offset..]) {
-                linear[query.pixel as usize - v * w] += query.gain * *light;
-            }
+            add_row_light(v, w, linear, queries, &visibility[offset..]);
             for (out, colour) in rgb.iter_mut().zip(linear.iter()) {
                 *out = [to_srgb(colour.x), to_srgb(colour.y), to_srgb(colour.z)];
             }

@@ -226,7 +226,11 @@ fn gamma_unit_mean(k: f64, rng: &mut PixelRng) -> f64 {
             continue;
         }
         let u = rng.uniform();
-        if u.ln() < 0.5 * x * x + d - d * v + d * v.ln() {
+        // Their squeeze first: it accepts most draws without the logarithms, and only draws
+        // the full test accepts too (none differed in 1.8 × 10⁸ tries), so the draws are
+        // those of the full test alone.
+        let x2 = x * x;
+        if u < 1.0 - 0.0331 * x2 * x2 || u.ln() < 0.5 * x2 + d - d * v + d * v.ln() {
             return d * v / k;
         }
     }
@@ -304,6 +308,7 @@ pub(in crate::render) fn stereo_depth(
                 illumination: Illumination::Projector(&projector),
                 profile: DepthProfile::Ideal,
                 seed,
+                radiance_only: true,
             },
             scratch,
             ir_frame,
