@@ -445,14 +445,12 @@ fn median_3x3_row(raw: &[f32], w: usize, y: usize, out: &mut [f32]) {
         &raw[y * w..(y + 1) * w],
         &raw[(y + 1) * w..(y + 2) * w],
     ];
-    let mut chunks = out.chunks_exact_mut(MEDIAN_LANES);
-    for (c, chunk) in chunks.by_ref().enumerate() {
-        if let Ok(chunk) = <&mut [f32; MEDIAN_LANES]>::try_from(chunk) {
-            median_3x3_lanes(&rows, c * MEDIAN_LANES, chunk);
-        }
+    let (chunks, rest) = out.as_chunks_mut::<MEDIAN_LANES>();
+    let start = chunks.len() * MEDIAN_LANES;
+    for (c, chunk) in chunks.iter_mut().enumerate() {
+        median_3x3_lanes(&rows, c * MEDIAN_LANES, chunk);
     }
-    let start = out.len() - out.len() % MEDIAN_LANES;
-    for (i, out) in out[start..].iter_mut().enumerate() {
+    for (i, out) in rest.iter_mut().enumerate() {
         median_3x3_lanes(&rows, start + i, std::array::from_mut(out));
     }
 }
