@@ -14,6 +14,7 @@
 mod convert;
 mod error;
 pub mod layout;
+mod liquid;
 pub mod objects;
 mod profile;
 pub mod render;

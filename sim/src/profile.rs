@@ -34,6 +34,14 @@ pub struct PhysicsProfile {
     pub contact_points: u64,
     /// Contact manifolds and joints handed to the solver, summed over steps.
     pub constraints: u64,
+    /// Steps taken with water in the world.
+    #[serde(default)]
+    pub water_steps: u64,
+    /// Of those, the steps with water riding along frozen (see [`SimWorld::add_liquid`]).
+    ///
+    /// [`SimWorld::add_liquid`]: crate::SimWorld::add_liquid
+    #[serde(default)]
+    pub water_frozen_steps: u64,
 }
 
 impl PhysicsProfile {
@@ -55,6 +63,12 @@ impl PhysicsProfile {
         self.contact_pairs += counters.cd.ncontact_pairs as u64;
         self.contact_points += counters.solver.ncontacts as u64;
         self.constraints += counters.solver.nconstraints as u64;
+    }
+
+    /// Counts one step's water: whether there is any, and whether some of it is frozen.
+    pub(crate) fn add_water(&mut self, any: bool, frozen: bool) {
+        self.water_steps += u64::from(any);
+        self.water_frozen_steps += u64::from(frozen);
     }
 
     /// The named stages with their summed times, ms, in the order of a step; the step's
@@ -101,6 +115,14 @@ impl PhysicsProfile {
             self.contact_points as f64 / steps,
             self.constraints as f64 / steps
         );
+        if self.water_steps > 0 {
+            out += &format!(
+                "water frozen in its container for {} of {} steps ({:.1} %)\n",
+                self.water_frozen_steps,
+                self.water_steps,
+                100.0 * self.water_frozen_steps as f64 / self.water_steps as f64
+            );
+        }
         out
     }
 }

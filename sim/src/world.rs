@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
 
 use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
+use crate::liquid::{Water, water_ball};
 use crate::objects::{BoxPiece, DecompositionParams, ObjectModel, find_object};
 use crate::profile::PhysicsProfile;
 use crate::{MotorGains, RobotSimplification, SimError, SimRobot};
@@ -132,6 +133,8 @@ pub struct SimWorld {
     steps: u64,
     seed: u64,
     profile: Option<PhysicsProfile>,
+    /// The water spheres, and the objects that hold them (see [`SimWorld::add_liquid`]).
+    water: Water,
 }
 
 impl SimWorld {
@@ -166,6 +169,7 @@ impl SimWorld {
             steps: 0,
             seed,
             profile: None,
+            water: Water::default(),
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
 
@@ -308,6 +312,11 @@ impl SimWorld {
 
     /// Fills `object` with `count` water spheres of `radius_m`, stacked in layers from its
     /// inside floor and jittered from `seed`. Returns their body names.
+    ///
+    /// While a container is steady and the water in it at rest, the spheres ride along as
+    /// balls of the container's own and leave the simulation; they are handed back the
+    /// moment it tilts, speeds up or turns, or more water arrives (see
+    /// [`SimWorld::set_liquid_freezing`]).
     pub fn add_liquid(
         &mut self,
         object: &str,
@@ -315,7 +324,6 @@ impl SimWorld {
         radius_m: f64,
         seed: u64,
     ) -> Result<Vec<String>, SimError> {
-        const WATER_KG_M3: f64 = 1000.0;
         let model = self
             .objects
             .get(object)
@@ -327,6 +335,7 @@ impl SimWorld {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let spacing = 2.0 * radius_m + 0.001;
         let mut names = Vec::with_capacity(count);
+        let mut spheres = Vec::with_capacity(count);
         let mut z = model.floor_z() + radius_m + 0.001;
         // Above the rim the stack continues at the rim's inner radius, dropping in.
         let rim_inner = model.inner_radius_at(model.rim_z() - 1e-4);
@@ -358,19 +367,38 @@ impl SimWorld {
                         .physics
                         .bodies
                         .insert(RigidBodyBuilder::dynamic().translation(vector(&p.coords)));
-                    self.insert_collider(
-                        ColliderBuilder::ball(radius_m as Real)
-                            .density(WATER_KG_M3 as Real)
-                            .friction(0.05),
-                        body,
-                    );
+                    self.insert_collider(water_ball(radius_m), body);
                     self.bodies.insert(name.clone(), body);
                     names.push(name);
+                    spheres.push(body);
                 }
             }
             z += spacing;
         }
+        let objects = self
+            .objects
+            .keys()
+            .filter_map(|name| Some((name.clone(), *self.bodies.get(name)?)))
+            .collect::<Vec<_>>();
+        self.water.add(&spheres, radius_m, objects);
         Ok(names)
+    }
+
+    /// Whether water at rest in a steady container rides along frozen (on by default). Off,
+    /// every sphere is simulated at every step; turning it off releases the water frozen
+    /// now.
+    pub fn set_liquid_freezing(&mut self, on: bool) {
+        self.water.set_enabled(on, &mut self.physics);
+    }
+
+    /// Whether some water is frozen in `container` now.
+    pub fn liquid_frozen(&self, container: &str) -> Result<bool, SimError> {
+        Ok(self.water.is_frozen(Some(self.handle(container)?)))
+    }
+
+    /// `(steps, steps with some water frozen)` since water was first added.
+    pub fn liquid_frozen_steps(&self) -> (u64, u64) {
+        self.water.frozen_steps()
     }
 
     fn liquid_count(&self) -> usize {
@@ -390,9 +418,12 @@ impl SimWorld {
         let motors_ms = motors_started.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
         // Contacts, constraints and integration.
         self.physics.step();
+        self.water
+            .update(&mut self.physics, &self.objects, &self.gravity);
         self.steps += 1;
         if let Some(profile) = &mut self.profile {
             profile.add_step(&self.physics.physics_pipeline.counters, motors_ms);
+            profile.add_water(!self.water.is_empty(), self.water.is_frozen(None));
         }
     }
 
@@ -452,12 +483,23 @@ impl SimWorld {
     /// Pose of a named body (object, table, floor, liquid particle) in the world.
     pub fn body_pose(&self, name: &str) -> Result<Isometry3<f64>, SimError> {
         let handle = self.handle(name)?;
+        let frozen = || self.water.frozen_pose(handle, &self.physics);
+        Ok(match self.physics.bodies.get(handle) {
+            Some(b) if b.is_enabled() => isometry_from_pose(b.position()),
+            Some(b) => frozen().unwrap_or_else(|| isometry_from_pose(b.position())),
+            None => Isometry3::identity(),
+        })
+    }
+
+    /// Mass of a named body, kg: its own with everything it carries (a container's frozen
+    /// water included).
+    pub fn body_mass(&self, name: &str) -> Result<f64, SimError> {
+        let handle = self.handle(name)?;
         Ok(self
             .physics
             .bodies
             .get(handle)
-            .map(|b| isometry_from_pose(b.position()))
-            .unwrap_or_else(Isometry3::identity))
+            .map_or(0.0, |b| b.mass() as f64))
     }
 
     /// Teleports a named body to `pose`, at rest.

@@ -1,5 +1,6 @@
 //! Every container instance holds liquid: 50 water spheres of 4.5 mm radius dropped into it
-//! stay inside after 3 s of simulation, and the container stays upright on the table.
+//! stay inside after 3 s of simulation, and the container stays upright on the table (with
+//! freezing off, so that the collider holds them all the time).
 
 use clearbench_sim::objects::library;
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
@@ -19,6 +20,9 @@ fn fifty_spheres_stay_inside_every_cup() -> Result<(), Box<dyn std::error::Error
             ..Default::default()
         };
         let mut world = SimWorld::new(world_spec, 7)?;
+        // The collider is what is tested: every sphere simulated all the time, none of them
+        // riding along frozen once at rest.
+        world.set_liquid_freezing(false);
         // Let the object settle on the table before filling it.
         for _ in 0..24 {
             world.step();

@@ -2,7 +2,8 @@
 //! the horizontal empties. Each of the first water cup and wine glass of the library (and
 //! `water_cup_24` of the novel split, whose mouth the collider once closed), filled
 //! with 40 spheres of 4.5 mm (a pour's water), is lifted 4 cm off the table and turned about
-//! the rim point on its +x side to a tilt, over 2 s, then held there for 1 s.
+//! the rim point on its +x side to a tilt, over 2 s, then held there for 1 s; with the water
+//! at rest riding along frozen (the default) and with every sphere simulated throughout.
 
 use clearbench_sim::objects::{Category, find_object, library};
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
@@ -11,8 +12,13 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 const SPHERES: usize = 40;
 const RADIUS_M: f64 = 0.0045;
 
-/// The fraction of the water still in the cup after tipping it to `tilt_deg`.
-fn kept_after_tipping(instance: &str, tilt_deg: f64) -> Result<f64, Box<dyn std::error::Error>> {
+/// The fraction of the water still in the cup after tipping it to `tilt_deg`, with water at
+/// rest riding along frozen or every sphere simulated all the time.
+fn kept_after_tipping(
+    instance: &str,
+    tilt_deg: f64,
+    freezing: bool,
+) -> Result<f64, Box<dyn std::error::Error>> {
     let spec = WorldSpec {
         objects: vec![ObjectPlacement {
             instance: instance.to_owned(),
@@ -21,6 +27,7 @@ fn kept_after_tipping(instance: &str, tilt_deg: f64) -> Result<f64, Box<dyn std:
         ..Default::default()
     };
     let mut world = SimWorld::new(spec, 7)?;
+    world.set_liquid_freezing(freezing);
     for _ in 0..24 {
         world.step();
     }
@@ -76,26 +83,28 @@ fn a_slight_tilt_keeps_the_water_and_a_full_tip_spills_it() -> Result<(), Box<dy
     names.push("water_cup_24".to_owned());
     for name in &names {
         let cup = find_object(name).unwrap_or_else(|| panic!("no {name} in the library"));
-        let slight = kept_after_tipping(&cup.name, 15.0)?;
-        let tipped = kept_after_tipping(&cup.name, 120.0)?;
-        println!(
-            "{}: kept {:.0} % at 15°, {:.0} % at 120°",
-            cup.name,
-            100.0 * slight,
-            100.0 * tipped
-        );
-        assert!(
-            slight == 1.0,
-            "{}: tipped 15° it lost {:.0} % of its water",
-            cup.name,
-            100.0 * (1.0 - slight)
-        );
-        assert!(
-            tipped <= 0.1,
-            "{}: tipped 120° it kept {:.0} % of its water",
-            cup.name,
-            100.0 * tipped
-        );
+        for freezing in [true, false] {
+            let slight = kept_after_tipping(&cup.name, 15.0, freezing)?;
+            let tipped = kept_after_tipping(&cup.name, 120.0, freezing)?;
+            println!(
+                "{} (freezing {freezing}): kept {:.0} % at 15°, {:.0} % at 120°",
+                cup.name,
+                100.0 * slight,
+                100.0 * tipped
+            );
+            assert!(
+                slight == 1.0,
+                "{} (freezing {freezing}): tipped 15° it lost {:.0} % of its water",
+                cup.name,
+                100.0 * (1.0 - slight)
+            );
+            assert!(
+                tipped <= 0.1,
+                "{} (freezing {freezing}): tipped 120° it kept {:.0} % of its water",
+                cup.name,
+                100.0 * tipped
+            );
+        }
     }
     Ok(())
 }
