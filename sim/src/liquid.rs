@@ -10,19 +10,23 @@
 //! the simulation and carried as balls of the container's own: the same radius, density and
 //! friction at the same place, so the container weighs and balances as it did. As soon as
 //! the effective gravity turns in the container by [`RELEASE_TURN_RAD`], changes by a fifth,
-//! or the container turns faster than 1 rad/s, the spheres are handed back where they are,
-//! each moving with the container at its point, and from there the water is simulated as
-//! before. A 3° turn moves a cup's free surface by under 2 mm at its wall, less than half a
-//! sphere: it does not make the water flow. Spheres outside every container's cavity
-//! (spilled, or in flight) are never frozen.
+//! the container turns faster than 1 rad/s, or a free sphere comes within 2 mm of the water or
+//! into the container, the spheres are handed back where they are, each moving with the
+//! container at its point, and from there the water is simulated as before. Frozen balls
+//! collide with nothing (what could touch them is inside the container); water that a free
+//! sphere leans on does not freeze. A 3° turn moves a cup's free surface by under 2 mm at its
+//! wall, less than half a sphere: it does not make the water flow. Spheres outside every
+//! container's cavity (spilled, or in flight) are never frozen. Not covered: a finger or an
+//! object reaching into a container passes through its frozen water until the container
+//! moves (no task does that).
 
 use std::collections::{BTreeMap, VecDeque};
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
 use crate::TIMESTEP_SECS;
-use crate::convert::{isometry_from_pose, vector};
+use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
 use crate::objects::ObjectModel;
 
 /// Water's density, kg/m³.
@@ -54,6 +58,10 @@ const CALM_STEPS: u32 = 24;
 const CALM_DRIFT_M: f64 = 0.0005;
 /// How far a sphere may be at any step of those from where it was at the first, m.
 const CALM_SPREAD_M: f64 = 0.003;
+/// How near a free sphere may come to water frozen in a container before that water goes
+/// free, and how near one may be to water for that water to freeze, m (surface to surface):
+/// frozen balls touch nothing, so free water must never reach them.
+const CONTACT_GAP_M: f64 = 0.002;
 /// Steps the container's velocity is averaged over to tell the acceleration the water feels
 /// (50 ms): the mean of the last this many steps against the mean of the ones before. A
 /// held cup's velocity alternates by tenths of a metre per second from step to step over a
@@ -87,13 +95,13 @@ struct Sphere {
     frozen: Option<Frozen>,
 }
 
-/// A sphere carried by a container: which, the ball standing in for it, and where it sits in
-/// the container's frame.
+/// A sphere carried by a container: which, the ball standing in for it, and its pose in the
+/// container's frame.
 #[derive(Clone, Copy, Debug)]
 struct Frozen {
     container: usize,
     collider: ColliderHandle,
-    local: Vector3<f64>,
+    local: Isometry3<f64>,
 }
 
 #[derive(Debug)]
@@ -209,11 +217,23 @@ impl Water {
     ) -> Option<Isometry3<f64>> {
         let frozen = self.spheres.iter().find(|s| s.body == body)?.frozen?;
         let container = physics.bodies.get(self.containers[frozen.container].body)?;
-        let at = isometry_from_pose(container.position()) * Point3::from(frozen.local);
-        Some(Isometry3::from_parts(
-            Translation3::from(at.coords),
-            UnitQuaternion::identity(),
-        ))
+        Some(isometry_from_pose(container.position()) * frozen.local)
+    }
+
+    /// Releases the water frozen in `body`, or in the container `body` is frozen in: before
+    /// a teleport, which would otherwise carry frozen water along or be undone.
+    pub(crate) fn release_around(&mut self, body: RigidBodyHandle, physics: &mut PhysicsWorld) {
+        let frozen_in = self
+            .spheres
+            .iter()
+            .find(|s| s.body == body)
+            .and_then(|s| s.frozen)
+            .map(|f| f.container);
+        let container = self.containers.iter().position(|c| c.body == body);
+        for c in frozen_in.into_iter().chain(container) {
+            self.release(c, physics);
+            self.containers[c].calm = None;
+        }
     }
 
     /// Turns freezing on or off; off releases the water frozen now.
@@ -250,12 +270,16 @@ impl Water {
                 .any(|s| s.frozen.is_some_and(|f| f.container == c));
             if holds_frozen {
                 // Frozen balls touch nothing (see `freeze`): a free sphere arriving in the
-                // container meets water again.
+                // container, or coming near its water, meets water again.
                 let arrived = || {
                     let model = objects.get(&self.containers[c].name);
-                    model
+                    let inside = model
                         .and_then(|m| self.free_inside(c, m, physics))
-                        .is_some_and(|inside| !inside.is_empty())
+                        .is_some_and(|inside| !inside.is_empty());
+                    let frozen: Vec<usize> = (0..self.spheres.len())
+                        .filter(|&k| self.spheres[k].frozen.is_some_and(|f| f.container == c))
+                        .collect();
+                    inside || self.free_sphere_near(&frozen, physics)
                 };
                 if !self.enabled || motion.releases(&self.containers[c].frozen_down) || arrived() {
                     self.release(c, physics);
@@ -280,12 +304,47 @@ impl Water {
                 continue;
             };
             if let Some(inside) = self.containers[c].calm_step(motion.down, inside) {
-                self.freeze(c, &inside, physics);
+                // Water that another free sphere leans on stays free with it.
+                if !self.free_sphere_near(&inside, physics) {
+                    self.freeze(c, &inside, physics);
+                }
             }
         }
         if self.is_frozen(None) {
             self.frozen_steps += 1;
         }
+    }
+
+    /// Where sphere `k` is now, frozen or free.
+    fn centre(&self, k: usize, physics: &PhysicsWorld) -> Option<Vector3<f64>> {
+        let sphere = &self.spheres[k];
+        let pose = match sphere.frozen {
+            Some(f) => {
+                let container = physics.bodies.get(self.containers[f.container].body)?;
+                isometry_from_pose(container.position()) * f.local
+            }
+            None => isometry_from_pose(physics.bodies.get(sphere.body)?.position()),
+        };
+        Some(pose.translation.vector)
+    }
+
+    /// Whether a free sphere other than `these` is within [`CONTACT_GAP_M`] of one of them.
+    fn free_sphere_near(&self, these: &[usize], physics: &PhysicsWorld) -> bool {
+        let near: Vec<(Vector3<f64>, f64)> = these
+            .iter()
+            .filter_map(|&k| Some((self.centre(k, physics)?, self.spheres[k].radius_m)))
+            .collect();
+        (0..self.spheres.len()).any(|k| {
+            let sphere = &self.spheres[k];
+            if sphere.frozen.is_some() || these.contains(&k) {
+                return false;
+            }
+            let Some(p) = self.centre(k, physics) else {
+                return false;
+            };
+            near.iter()
+                .any(|(q, r)| (p - q).norm() < r + sphere.radius_m + CONTACT_GAP_M)
+        })
     }
 
     /// The free spheres inside container `c`'s cavity, with where they are in its frame.
@@ -329,13 +388,11 @@ impl Water {
             let Some(body) = physics.bodies.get_mut(sphere.body) else {
                 continue;
             };
-            let t = body.translation();
-            let local =
-                (container_from_world * Point3::new(t.x as f64, t.y as f64, t.z as f64)).coords;
+            let local = container_from_world * isometry_from_pose(body.position());
             body.set_enabled(false);
             let collider = physics.colliders.insert_with_parent(
                 water_ball(sphere.radius_m)
-                    .translation(vector(&local))
+                    .translation(vector(&local.translation.vector))
                     .collision_groups(InteractionGroups::none()),
                 container_body,
                 &mut physics.bodies,
@@ -346,12 +403,14 @@ impl Water {
                 local,
             });
         }
+        refresh_mass(container_body, physics);
     }
 
     /// Hands every sphere frozen in container `c` back to the simulation where it is,
     /// moving with the container at its point.
     fn release(&mut self, c: usize, physics: &mut PhysicsWorld) {
         let container_body = self.containers[c].body;
+        let mut released = false;
         for sphere in &mut self.spheres {
             let Some(Frozen {
                 container, local, ..
@@ -370,21 +429,42 @@ impl Water {
                     &mut physics.soft_bodies,
                     true,
                 );
+                released = true;
             }
             let Some(container) = physics.bodies.get(container_body) else {
                 continue;
             };
-            let at = isometry_from_pose(container.position()) * Point3::from(local);
-            let at = vector(&at.coords);
-            let velocity = container.velocity_at_point(at);
+            // The container's velocity field as it was with the water aboard.
+            let pose = isometry_from_pose(container.position()) * local;
+            let velocity = container.velocity_at_point(vector(&pose.translation.vector));
             if let Some(body) = physics.bodies.get_mut(sphere.body) {
-                body.set_translation(at, true);
+                body.set_position(pose_from_isometry(&pose), true);
                 body.set_linvel(velocity, true);
                 body.set_angvel(Vector::ZERO, true);
                 body.set_enabled(true);
             }
         }
+        if released {
+            refresh_mass(container_body, physics);
+        }
     }
+}
+
+/// Recomputes `body`'s mass from its colliders now (Rapier would at the next step) and keeps
+/// the velocity of every point of it: the centre of mass moved, and Rapier's linear velocity
+/// is the centre of mass's.
+fn refresh_mass(body: RigidBodyHandle, physics: &mut PhysicsWorld) {
+    let PhysicsWorld {
+        bodies, colliders, ..
+    } = physics;
+    let Some(body) = bodies.get_mut(body) else {
+        return;
+    };
+    let before = body.center_of_mass();
+    body.recompute_mass_properties_from_colliders(colliders);
+    let moved = body.center_of_mass() - before;
+    let linvel = body.linvel() + body.angvel().cross(moved);
+    body.set_linvel(linvel, false);
 }
 
 impl Container {

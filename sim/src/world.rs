@@ -505,6 +505,9 @@ impl SimWorld {
     /// Teleports a named body to `pose`, at rest.
     pub fn set_body_pose(&mut self, name: &str, pose: &Isometry3<f64>) -> Result<(), SimError> {
         let handle = self.handle(name)?;
+        // Frozen water goes free first: a teleported container leaves it where it was, and a
+        // frozen sphere teleported is a free one.
+        self.water.release_around(handle, &mut self.physics);
         if let Some(body) = self.physics.bodies.get_mut(handle) {
             body.set_position(pose_from_isometry(pose), true);
             body.set_linvel(Vector::ZERO, true);

@@ -1,6 +1,8 @@
 //! Water at rest rides along frozen, and goes free the moment its container moves it: a cup
 //! of 40 spheres on the table freezes, weighs its water while frozen, and hands every sphere
-//! back where it was as soon as it is tipped, before the tip reaches what could spill.
+//! back where it was as soon as it is tipped, before the tip reaches what could spill; a
+//! sphere dropped onto frozen water lands on water, never more than a millimetre into a
+//! sphere of it.
 
 use clearbench_sim::objects::{Category, library};
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
@@ -157,6 +159,71 @@ fn turned_off_nothing_freezes() -> Result<(), Box<dyn std::error::Error>> {
     assert!(
         !world.liquid_frozen(&cup)?,
         "turning it off left water frozen"
+    );
+    Ok(())
+}
+
+#[test]
+fn a_sphere_dropped_onto_frozen_water_lands_on_it() -> Result<(), Box<dyn std::error::Error>> {
+    let cups = library();
+    let (Some(cup), Some(bowl)) = (
+        cups.iter().find(|c| c.category == Category::WaterCup),
+        cups.iter().find(|c| c.category == Category::Bowl),
+    ) else {
+        return Err("no water cup or bowl in the library".into());
+    };
+    let spec = WorldSpec {
+        objects: [cup, bowl]
+            .map(|o| ObjectPlacement {
+                instance: o.name.clone(),
+                world_from_object: None,
+            })
+            .to_vec(),
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(spec, 7)?;
+    for _ in 0..24 {
+        world.step();
+    }
+    let water = world.add_liquid(&cup.name, SPHERES, RADIUS_M, 11)?;
+    let drop = world.add_liquid(&bowl.name, 1, RADIUS_M, 12)?;
+    let steps = |secs: f64| (secs / TIMESTEP_SECS).round() as usize;
+    for _ in 0..steps(1.5) {
+        world.step();
+    }
+    assert!(
+        world.liquid_frozen(&cup.name)?,
+        "the cup's water did not freeze"
+    );
+    // The bowl's sphere, teleported 3 cm above the middle of the cup's mouth, falls in.
+    let model = world.objects()[&cup.name].clone();
+    let above = world.body_pose(&cup.name)? * Point3::new(0.0, 0.0, model.rim_z() + 0.03);
+    world.set_body_pose(&drop[0], &Isometry3::translation(above.x, above.y, above.z))?;
+    let mut deepest: f64 = 0.0;
+    for _ in 0..steps(0.5) {
+        world.step();
+        let all = centres(&world, &water)?;
+        let p = Point3::from(world.body_pose(&drop[0])?.translation.vector);
+        for q in &all {
+            deepest = deepest.max(2.0 * RADIUS_M - (p - q).norm());
+        }
+    }
+    let local = world
+        .body_pose(&cup.name)?
+        .inverse_transform_point(&Point3::from(world.body_pose(&drop[0])?.translation.vector));
+    println!(
+        "the dropped sphere rests {:.1} mm above the cup's floor, at most {:.2} mm into another",
+        1e3 * (local.z - model.floor_z()),
+        1e3 * deepest
+    );
+    assert!(
+        deepest < 1e-3,
+        "the dropped sphere went {:.1} mm into the water",
+        1e3 * deepest
+    );
+    assert!(
+        model.cavity_contains(&local, 1e-3),
+        "the dropped sphere is not in the cup: {local:?}"
     );
     Ok(())
 }

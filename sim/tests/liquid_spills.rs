@@ -36,6 +36,12 @@ fn kept_after_tipping(
     for _ in 0..steps(1.0) {
         world.step();
     }
+    // The two modes differ from here: frozen water, or every sphere simulated.
+    assert_eq!(
+        world.liquid_frozen(instance)?,
+        freezing,
+        "{instance}: after settling, frozen should be {freezing}"
+    );
     let model = world.objects()[instance].clone();
     let start = world.body_pose(instance)?;
     let pivot = start
