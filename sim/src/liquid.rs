@@ -83,9 +83,6 @@ pub(crate) struct Water {
     containers: Vec<Container>,
     /// Whether water at rest in a steady container freezes.
     enabled: bool,
-    /// Steps since the first water was added, and those with some of it frozen.
-    steps: u64,
-    frozen_steps: u64,
 }
 
 #[derive(Debug)]
@@ -159,8 +156,6 @@ impl Default for Water {
             spheres: Vec::new(),
             containers: Vec::new(),
             enabled: true,
-            steps: 0,
-            frozen_steps: 0,
         }
     }
 }
@@ -202,11 +197,6 @@ impl Water {
             s.frozen
                 .is_some_and(|f| container.is_none_or(|c| self.containers[f.container].body == c))
         })
-    }
-
-    /// `(steps, steps with some water frozen)` since the first water was added.
-    pub(crate) fn frozen_steps(&self) -> (u64, u64) {
-        (self.steps, self.frozen_steps)
     }
 
     /// Where a frozen sphere is, or `None` when `body` is not one.
@@ -259,7 +249,6 @@ impl Water {
         if self.spheres.is_empty() {
             return;
         }
-        self.steps += 1;
         for c in 0..self.containers.len() {
             let Some(motion) = self.containers[c].motion(physics, gravity) else {
                 continue;
@@ -269,19 +258,9 @@ impl Water {
                 .iter()
                 .any(|s| s.frozen.is_some_and(|f| f.container == c));
             if holds_frozen {
-                // Frozen balls touch nothing (see `freeze`): a free sphere arriving in the
-                // container, or coming near its water, meets water again.
-                let arrived = || {
-                    let model = objects.get(&self.containers[c].name);
-                    let inside = model
-                        .and_then(|m| self.free_inside(c, m, physics))
-                        .is_some_and(|inside| !inside.is_empty());
-                    let frozen: Vec<usize> = (0..self.spheres.len())
-                        .filter(|&k| self.spheres[k].frozen.is_some_and(|f| f.container == c))
-                        .collect();
-                    inside || self.free_sphere_near(&frozen, physics)
-                };
-                if !self.enabled || motion.releases(&self.containers[c].frozen_down) || arrived() {
+                if motion.releases(&self.containers[c].frozen_down)
+                    || self.free_water_reaches(c, objects.get(&self.containers[c].name), physics)
+                {
                     self.release(c, physics);
                 }
                 continue;
@@ -305,46 +284,79 @@ impl Water {
             };
             if let Some(inside) = self.containers[c].calm_step(motion.down, inside) {
                 // Water that another free sphere leans on stays free with it.
-                if !self.free_sphere_near(&inside, physics) {
+                let balls: Vec<_> = inside
+                    .iter()
+                    .filter_map(|&k| self.free_ball(k, physics))
+                    .collect();
+                if !self.free_sphere_near(&balls, |k| inside.contains(&k), physics) {
                     self.freeze(c, &inside, physics);
                 }
             }
         }
-        if self.is_frozen(None) {
-            self.frozen_steps += 1;
-        }
     }
 
-    /// Where sphere `k` is now, frozen or free.
-    fn centre(&self, k: usize, physics: &PhysicsWorld) -> Option<Vector3<f64>> {
+    /// Centre and radius of sphere `k` while it is free.
+    fn free_ball(&self, k: usize, physics: &PhysicsWorld) -> Option<(Vector3<f64>, f64)> {
         let sphere = &self.spheres[k];
-        let pose = match sphere.frozen {
-            Some(f) => {
-                let container = physics.bodies.get(self.containers[f.container].body)?;
-                isometry_from_pose(container.position()) * f.local
-            }
-            None => isometry_from_pose(physics.bodies.get(sphere.body)?.position()),
-        };
-        Some(pose.translation.vector)
+        if sphere.frozen.is_some() {
+            return None;
+        }
+        let t = physics.bodies.get(sphere.body)?.translation();
+        Some((
+            Vector3::new(t.x as f64, t.y as f64, t.z as f64),
+            sphere.radius_m,
+        ))
     }
 
-    /// Whether a free sphere other than `these` is within [`CONTACT_GAP_M`] of one of them.
-    fn free_sphere_near(&self, these: &[usize], physics: &PhysicsWorld) -> bool {
-        let near: Vec<(Vector3<f64>, f64)> = these
-            .iter()
-            .filter_map(|&k| Some((self.centre(k, physics)?, self.spheres[k].radius_m)))
-            .collect();
+    /// Whether a free sphere not `skipped` is within [`CONTACT_GAP_M`] of one of `balls`
+    /// (centres and radii).
+    fn free_sphere_near(
+        &self,
+        balls: &[(Vector3<f64>, f64)],
+        skipped: impl Fn(usize) -> bool,
+        physics: &PhysicsWorld,
+    ) -> bool {
         (0..self.spheres.len()).any(|k| {
-            let sphere = &self.spheres[k];
-            if sphere.frozen.is_some() || these.contains(&k) {
-                return false;
-            }
-            let Some(p) = self.centre(k, physics) else {
+            let Some((p, r)) = self.free_ball(k, physics).filter(|_| !skipped(k)) else {
                 return false;
             };
-            near.iter()
-                .any(|(q, r)| (p - q).norm() < r + sphere.radius_m + CONTACT_GAP_M)
+            balls
+                .iter()
+                .any(|(q, rq)| (p - q).norm() < r + rq + CONTACT_GAP_M)
         })
+    }
+
+    /// Whether free water has reached the water frozen in container `c`: a free sphere in its
+    /// cavity (`model`'s) or within [`CONTACT_GAP_M`] of a frozen ball. Frozen balls touch
+    /// nothing (see [`Water::freeze`]), so such water must meet water again.
+    fn free_water_reaches(
+        &self,
+        c: usize,
+        model: Option<&ObjectModel>,
+        physics: &PhysicsWorld,
+    ) -> bool {
+        let Some(container) = physics.bodies.get(self.containers[c].body) else {
+            return false;
+        };
+        let world_from_container = isometry_from_pose(container.position());
+        let frozen: Vec<_> = self
+            .spheres
+            .iter()
+            .filter_map(|s| {
+                let f = s.frozen.filter(|f| f.container == c)?;
+                let centre = world_from_container * Point3::from(f.local.translation.vector);
+                Some((centre.coords, s.radius_m))
+            })
+            .collect();
+        let container_from_world = world_from_container.inverse();
+        let in_cavity = |k: usize| {
+            self.free_ball(k, physics).is_some_and(|(p, _)| {
+                model.is_some_and(|m| {
+                    m.cavity_contains(&(container_from_world * Point3::from(p)), 0.0)
+                })
+            })
+        };
+        (0..self.spheres.len()).any(in_cavity) || self.free_sphere_near(&frozen, |_| false, physics)
     }
 
     /// The free spheres inside container `c`'s cavity, with where they are in its frame.

@@ -396,11 +396,6 @@ impl SimWorld {
         Ok(self.water.is_frozen(Some(self.handle(container)?)))
     }
 
-    /// `(steps, steps with some water frozen)` since water was first added.
-    pub fn liquid_frozen_steps(&self) -> (u64, u64) {
-        self.water.frozen_steps()
-    }
-
     fn liquid_count(&self) -> usize {
         self.bodies
             .keys()

@@ -33,6 +33,13 @@ fn water_cup() -> Result<(SimWorld, String, Vec<String>), Box<dyn std::error::Er
     Ok((world, cup.name, water))
 }
 
+/// Steps `world` for `secs` of simulated time.
+fn run(world: &mut SimWorld, secs: f64) {
+    for _ in 0..(secs / TIMESTEP_SECS).round() as usize {
+        world.step();
+    }
+}
+
 fn centres(
     world: &SimWorld,
     water: &[String],
@@ -142,15 +149,13 @@ fn water_at_rest_freezes_weighs_as_much_and_a_tip_frees_it_where_it_was()
 fn turned_off_nothing_freezes() -> Result<(), Box<dyn std::error::Error>> {
     let (mut world, cup, _) = water_cup()?;
     world.set_liquid_freezing(false);
-    for _ in 0..(1.5 / TIMESTEP_SECS).round() as usize {
-        world.step();
-    }
+    world.start_profiling();
+    run(&mut world, 1.5);
     assert!(!world.liquid_frozen(&cup)?);
-    assert_eq!(world.liquid_frozen_steps().1, 0);
+    let frozen_steps = world.profile().map(|p| p.water_frozen_steps);
+    assert_eq!(frozen_steps, Some(0), "water froze with freezing off");
     world.set_liquid_freezing(true);
-    for _ in 0..(1.5 / TIMESTEP_SECS).round() as usize {
-        world.step();
-    }
+    run(&mut world, 1.5);
     assert!(
         world.liquid_frozen(&cup)?,
         "turned back on, the water at rest did not freeze"
