@@ -1,8 +1,8 @@
-//! Every container instance holds liquid: 50 water spheres of 4.5 mm radius dropped into it
-//! stay inside after 3 s of simulation, and the container stays upright on the table (with
-//! freezing off, so that the collider holds them all the time).
+//! Every container instance, the novel split's too, holds liquid: 50 water spheres of 4.5 mm
+//! radius dropped into it stay inside after 3 s of simulation, and the container stays upright
+//! on the table (with freezing off, so that the collider holds them all the time).
 
-use clearbench_sim::objects::library;
+use clearbench_sim::objects::all_instances;
 use clearbench_sim::{ObjectPlacement, SimWorld, TIMESTEP_SECS, WorldSpec};
 
 const SPHERES: usize = 50;
@@ -11,7 +11,7 @@ const RADIUS_M: f64 = 0.0045;
 #[test]
 fn fifty_spheres_stay_inside_every_cup() -> Result<(), Box<dyn std::error::Error>> {
     let mut failures = Vec::new();
-    for spec in library() {
+    for spec in all_instances() {
         let world_spec = WorldSpec {
             objects: vec![ObjectPlacement {
                 instance: spec.name.clone(),

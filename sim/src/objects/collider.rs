@@ -3,6 +3,8 @@
 //! A dynamic triangle mesh has no inside, so cups are compounds of convex pieces instead:
 //! - the wall, cut into angular sectors and height bands, each piece a thin oriented box
 //!   along the wall's mid-surface, as thick as the wall and as wide as the sector's outer chord;
+//!   a band spans as many profile points as it can while its straight wall stays within
+//!   half a millimetre of the curved one (`DecompositionParams::band_tolerance_m`);
 //! - the solid below the inside floor (bottom, stem, foot), as disc slices, each tiled by
 //!   parallel boxes and as wide as the profile within the slice.
 //!
@@ -23,6 +25,10 @@ pub struct DecompositionParams {
     pub sectors: usize,
     /// Maximum height of one wall band, m (default 0.025).
     pub max_band_height_m: f64,
+    /// How far a band's straight wall may stray from the curved profile it spans, m
+    /// (default 0.0005): a band ends at a profile height only where spanning on would bend
+    /// the wall more than this.
+    pub band_tolerance_m: f64,
 }
 
 impl Default for DecompositionParams {
@@ -30,6 +36,7 @@ impl Default for DecompositionParams {
         Self {
             sectors: 24,
             max_band_height_m: 0.025,
+            band_tolerance_m: 0.0005,
         }
     }
 }
@@ -55,19 +62,11 @@ pub fn convex_pieces(
     let mut pieces = Vec::new();
 
     // Wall: from the inside floor up to the rim.
-    let (floor, top) = (profile.floor_z(), profile.height());
-    // Band edges: every profile height inside the wall range (so that curved walls follow
-    // their profile), subdivided to at most `max_band_height_m`.
-    let mut levels: Vec<f64> = profile
-        .inner
-        .iter()
-        .map(|p| p[1])
-        .filter(|&z| z > floor && z < top)
-        .collect();
-    levels.push(floor);
-    levels.push(top);
-    levels.sort_by(f64::total_cmp);
-    levels.dedup_by(|a, b| (*a - *b).abs() < 1e-4);
+    let floor = profile.floor_z();
+    // Band edges: the profile heights inside the wall range where the wall bends more than
+    // the tolerance (so that curved walls follow their profile), subdivided to at most
+    // `max_band_height_m`.
+    let levels = band_levels(profile, &wall_heights(profile), params.band_tolerance_m);
     let mut edges = vec![levels[0]];
     for w in levels.windows(2) {
         let n = ((w[1] - w[0]) / params.max_band_height_m).ceil().max(1.0) as usize;
@@ -167,6 +166,54 @@ pub fn convex_pieces(
     pieces
 }
 
+/// Every profile height of the wall, inner and outer, from the inside floor to the rim,
+/// ascending.
+fn wall_heights(profile: &Profile) -> Vec<f64> {
+    let (floor, top) = (profile.floor_z(), profile.height());
+    let mut heights: Vec<f64> = profile
+        .inner
+        .iter()
+        .chain(&profile.outer)
+        .map(|p| p[1])
+        .filter(|&z| z > floor && z < top)
+        .chain([floor, top])
+        .collect();
+    heights.sort_by(f64::total_cmp);
+    heights.dedup_by(|a, b| (*a - *b).abs() < 1e-4);
+    heights
+}
+
+/// The heights among `heights` (ascending, the first the floor and the last the rim) at
+/// which the wall's bands end: from each edge, the band reaches the highest height it can
+/// while the inner and outer radii at every height it spans stay within `tolerance` m of
+/// the straight line between its ends.
+fn band_levels(profile: &Profile, heights: &[f64], tolerance: f64) -> Vec<f64> {
+    let radii: Vec<[f64; 2]> = heights
+        .iter()
+        .map(|&z| [profile.inner_radius_at(z), profile.outer_radius_at(z)])
+        .collect();
+    let straight = |from: usize, to: usize| {
+        (from + 1..to).all(|k| {
+            let t = (heights[k] - heights[from]) / (heights[to] - heights[from]);
+            (0..2).all(|side| {
+                let line = radii[from][side] + (radii[to][side] - radii[from][side]) * t;
+                (radii[k][side] - line).abs() <= tolerance
+            })
+        })
+    };
+    let mut levels = vec![heights[0]];
+    let mut from = 0;
+    while from + 1 < heights.len() {
+        let mut to = from + 1;
+        while to + 1 < heights.len() && straight(from, to + 1) {
+            to += 1;
+        }
+        levels.push(heights[to]);
+        from = to;
+    }
+    levels
+}
+
 /// A solid disc from `z0` to `z1` as parallel strips that tile it without overlapping: each
 /// strip as long as the disc's chord at its edge nearer the centre, so the strips cover the
 /// disc with few pieces.
@@ -187,5 +234,48 @@ fn push_disc(pieces: &mut Vec<BoxPiece>, radius: f64, z0: f64, z1: f64) {
             axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             half_extents: [half_length, 0.5 * width, 0.5 * (z1 - z0)],
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objects::{ObjectModel, all_instances};
+
+    /// Between two band edges, the inner and outer radii at every profile height stay within
+    /// the tolerance of the band's straight line, and the bands are fewer than the heights.
+    #[test]
+    fn bands_follow_the_profile_within_the_tolerance() {
+        let tolerance = DecompositionParams::default().band_tolerance_m;
+        let (mut bands, mut heights_seen) = (0, 0);
+        for spec in all_instances() {
+            let profile = ObjectModel::new(&spec).profile;
+            let heights = wall_heights(&profile);
+            let levels = band_levels(&profile, &heights, tolerance);
+            assert_eq!(levels.first(), heights.first(), "{}", spec.name);
+            assert_eq!(levels.last(), heights.last(), "{}", spec.name);
+            for pair in levels.windows(2) {
+                let (z0, z1) = (pair[0], pair[1]);
+                for &z in heights.iter().filter(|&&z| z > z0 && z < z1) {
+                    let t = (z - z0) / (z1 - z0);
+                    for radius in [Profile::inner_radius_at, Profile::outer_radius_at] {
+                        let line = radius(&profile, z0)
+                            + (radius(&profile, z1) - radius(&profile, z0)) * t;
+                        let off = (radius(&profile, z) - line).abs();
+                        assert!(
+                            off <= tolerance,
+                            "{}: the band {z0:.4}–{z1:.4} m strays {off:.5} m at {z:.4} m",
+                            spec.name
+                        );
+                    }
+                }
+            }
+            bands += levels.len() - 1;
+            heights_seen += heights.len() - 1;
+        }
+        assert!(
+            bands * 2 < heights_seen,
+            "{bands} bands for {heights_seen} profile intervals"
+        );
     }
 }
