@@ -74,6 +74,41 @@ pub(crate) fn water_ball(radius_m: f64) -> ColliderBuilder {
     ColliderBuilder::ball(radius_m as Real)
         .density(WATER_KG_M3 as Real)
         .friction(WATER_FRICTION as Real)
+        .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+}
+
+/// Gap, m, within which a water sphere's speculative contact is always kept.
+const SPECULATIVE_KEEP_M: Real = 0.001;
+
+/// The water's speculative contacts that can act within a step. Rapier keeps a solver contact
+/// for every point pair within its prediction distance (5 mm), and a sphere beside a wall of
+/// boxes has dozens of them (two thirds of a pour's water manifolds were 2 mm or more apart);
+/// one that is further than 1 mm and does not close to 1 mm within the step at twice the
+/// bodies' approach speed cannot push this step, so it is dropped before the solver sees it.
+pub(crate) struct WaterContacts {
+    /// The step's length, s.
+    pub(crate) dt: Real,
+}
+
+impl PhysicsHooks for WaterContacts {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        let bodies = context.bodies;
+        let (body1, body2) = (context.rigid_body1, context.rigid_body2);
+        let Some(manifold) = context.rigid_mut() else {
+            return;
+        };
+        let normal = *manifold.normal;
+        let velocity = |body: Option<RigidBodyHandle>, point| {
+            body.and_then(|b| bodies.get(b))
+                .map_or(Vector::ZERO, |b| b.velocity_at_point(point))
+        };
+        manifold.solver_contacts.retain(|contact| {
+            let approach = (velocity(body2, contact.anchor2) - velocity(body1, contact.anchor1))
+                .dot(normal)
+                .min(0.0);
+            contact.dist + 2.0 * approach * self.dt < SPECULATIVE_KEEP_M
+        });
+    }
 }
 
 /// Every water sphere of a world, and every object that can hold them.
@@ -557,5 +592,60 @@ impl Container {
         }
         self.frozen_down = down;
         Some(inside.into_iter().map(|(k, _)| k).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Solver contacts between a water sphere `gap_m` above a fixed box, falling at `speed`
+    /// m/s, in a step with `hooks`.
+    fn solver_contacts(gap_m: Real, speed: Real, hooks: &dyn PhysicsHooks) -> usize {
+        let mut physics = PhysicsWorld::new();
+        physics.integration_parameters.dt = TIMESTEP_SECS as Real;
+        physics
+            .integration_parameters
+            .normalized_prediction_distance = 0.005;
+        let ground = physics.bodies.insert(RigidBodyBuilder::fixed());
+        physics.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(0.05, 0.05, 0.01),
+            ground,
+            &mut physics.bodies,
+        );
+        let radius = 0.0045;
+        let ball = physics.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(0.0, 0.0, 0.01 + radius + gap_m))
+                .linvel(Vector::new(0.0, 0.0, -speed)),
+        );
+        physics
+            .colliders
+            .insert_with_parent(water_ball(radius as f64), ball, &mut physics.bodies);
+        physics.step_with_events(hooks, &());
+        physics
+            .narrow_phase
+            .contact_pairs()
+            .filter_map(|pair| match &pair.contacts {
+                PairContacts::Rigid(rigid) => Some(rigid),
+                PairContacts::Soft { .. } => None,
+            })
+            .flat_map(|rigid| &rigid.manifolds)
+            .map(|manifold| manifold.data.solver_contacts.len())
+            .sum()
+    }
+
+    /// A sphere at rest 3 mm from a wall hands the solver nothing; within 1 mm, or closing the
+    /// gap within the step, it keeps its contact.
+    #[test]
+    fn only_speculative_contacts_that_can_close_reach_the_solver() {
+        let hooks = WaterContacts {
+            dt: TIMESTEP_SECS as Real,
+        };
+        // Rapier alone keeps the far one too: the hook is what drops it.
+        assert_eq!(solver_contacts(0.003, 0.0, &()), 1);
+        assert_eq!(solver_contacts(0.003, 0.0, &hooks), 0);
+        assert_eq!(solver_contacts(0.0005, 0.0, &hooks), 1);
+        assert_eq!(solver_contacts(0.003, 0.5, &hooks), 1);
     }
 }

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
 
 use crate::convert::{isometry_from_pose, pose_from_isometry, vector};
-use crate::liquid::{Water, water_ball};
+use crate::liquid::{Water, WaterContacts, water_ball};
 use crate::objects::{BoxPiece, DecompositionParams, ObjectModel, find_object};
 use crate::profile::PhysicsProfile;
 use crate::{MotorGains, RobotSimplification, SimError, SimRobot};
@@ -412,7 +412,10 @@ impl SimWorld {
         }
         let motors_ms = motors_started.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
         // Contacts, constraints and integration.
-        self.physics.step();
+        let hooks = WaterContacts {
+            dt: TIMESTEP_SECS as Real,
+        };
+        self.physics.step_with_events(&hooks, &());
         self.water
             .update(&mut self.physics, &self.objects, &self.gravity);
         self.steps += 1;
