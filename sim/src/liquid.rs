@@ -85,28 +85,29 @@ const SPECULATIVE_KEEP_M: Real = 0.001;
 /// boxes has dozens of them (two thirds of a pour's water manifolds were 2 mm or more apart);
 /// one that is further than 1 mm and does not close to 1 mm within the step at twice the
 /// bodies' approach speed cannot push this step, so it is dropped before the solver sees it.
-pub(crate) struct WaterContacts {
-    /// The step's length, s.
-    pub(crate) dt: Real,
-}
+pub(crate) struct WaterContacts;
 
 impl PhysicsHooks for WaterContacts {
     fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
         let bodies = context.bodies;
-        let (body1, body2) = (context.rigid_body1, context.rigid_body2);
+        let [body1, body2] =
+            [context.rigid_body1, context.rigid_body2].map(|b| b.and_then(|b| bodies.get(b)));
         let Some(manifold) = context.rigid_mut() else {
             return;
         };
         let normal = *manifold.normal;
-        let velocity = |body: Option<RigidBodyHandle>, point| {
-            body.and_then(|b| bodies.get(b))
-                .map_or(Vector::ZERO, |b| b.velocity_at_point(point))
+        let velocity = |body: Option<&RigidBody>, point| {
+            body.map_or(Vector::ZERO, |b| b.velocity_at_point(point))
         };
+        let dt = TIMESTEP_SECS as Real;
         manifold.solver_contacts.retain(|contact| {
-            let approach = (velocity(body2, contact.anchor2) - velocity(body1, contact.anchor1))
+            contact.dist < SPECULATIVE_KEEP_M || {
+                let approach = (velocity(body2, contact.anchor2)
+                    - velocity(body1, contact.anchor1))
                 .dot(normal)
                 .min(0.0);
-            contact.dist + 2.0 * approach * self.dt < SPECULATIVE_KEEP_M
+                contact.dist + 2.0 * approach * dt < SPECULATIVE_KEEP_M
+            }
         });
     }
 }
@@ -639,9 +640,7 @@ mod tests {
     /// gap within the step, it keeps its contact.
     #[test]
     fn only_speculative_contacts_that_can_close_reach_the_solver() {
-        let hooks = WaterContacts {
-            dt: TIMESTEP_SECS as Real,
-        };
+        let hooks = WaterContacts;
         // Rapier alone keeps the far one too: the hook is what drops it.
         assert_eq!(solver_contacts(0.003, 0.0, &()), 1);
         assert_eq!(solver_contacts(0.003, 0.0, &hooks), 0);

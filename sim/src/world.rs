@@ -412,10 +412,7 @@ impl SimWorld {
         }
         let motors_ms = motors_started.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
         // Contacts, constraints and integration.
-        let hooks = WaterContacts {
-            dt: TIMESTEP_SECS as Real,
-        };
-        self.physics.step_with_events(&hooks, &());
+        self.physics.step_with_events(&WaterContacts, &());
         self.water
             .update(&mut self.physics, &self.objects, &self.gravity);
         self.steps += 1;
