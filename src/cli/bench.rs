@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::Subcommand;
 use clearbench_tasks::{
     BenchOptions, BenchTask, TaskError, bench, chart_data, draw_chart, instances_report,
-    merge_results, parse_shard, results_table,
+    merge_results, parse_shard, results_table, speed_summary,
 };
 
 use super::create_parent_dir;
@@ -113,6 +113,7 @@ pub fn run(command: BenchCommand) -> Result<(), TaskError> {
         BenchCommand::Merge(MergeArgs { dirs, out }) => {
             let document = merge_results(&dirs, &out)?;
             print!("{}", results_table(&document));
+            print!("{}", speed_summary(&document).unwrap_or_default());
             println!("results: {}", out.join("results.json").display());
             Ok(())
         }
@@ -138,6 +139,7 @@ fn run_benchmark(task: BenchTask, args: RunArgs) -> Result<(), TaskError> {
     };
     let document = bench(&options)?;
     print!("{}", results_table(&document));
+    print!("{}", speed_summary(&document).unwrap_or_default());
     println!("results: {}", out.join("results.json").display());
     Ok(())
 }

@@ -22,7 +22,9 @@ use crate::{
 mod results;
 
 use results::write_atomically;
-pub use results::{CategorySummary, NetworkWeights, ResultsDocument, merge_results, results_table};
+pub use results::{
+    CategorySummary, NetworkWeights, ResultsDocument, merge_results, results_table, speed_summary,
+};
 
 /// The benchmark's two tasks, as in the paper's robot table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

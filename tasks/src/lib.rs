@@ -49,7 +49,7 @@ mod view_cmd;
 pub use assets::{ASSETS_ENV, AssetsError, assets_dir};
 pub use bench::{
     BenchOptions, BenchTask, CategorySummary, EpisodeResult, PLACE_TARGET_XY, Rate,
-    ResultsDocument, bench, merge_results, parse_shard, results_table, run_one,
+    ResultsDocument, bench, merge_results, parse_shard, results_table, run_one, speed_summary,
 };
 pub use calibration::CalibrationError;
 pub use chart::{ChartBin, ChartData, FONT_CANDIDATES, chart_data, draw_chart};

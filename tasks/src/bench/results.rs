@@ -236,6 +236,53 @@ pub(super) fn write_atomically(path: &Path, document: &serde_json::Value) -> Res
     fs::rename(&tmp, path).map_err(io)
 }
 
+/// How fast the run's episodes ran, a line: their wall time in all, and per category the
+/// median (and range) over its episodes of simulated time over wall time; `None` for a
+/// document with no timed episode, or not a results document. Episodes run in parallel
+/// (`--jobs`) each count their own wall time.
+pub fn speed_summary(document: &serde_json::Value) -> Option<String> {
+    let document: ResultsDocument = serde_json::from_value(document.clone()).ok()?;
+    let mut by_category: std::collections::BTreeMap<&str, Vec<f64>> = Default::default();
+    let mut wall_secs = 0.0;
+    for episode in &document.episodes {
+        let sim_secs = episode.outcome.sim_secs;
+        if !(episode.wall_secs > 0.0 && sim_secs.is_finite() && episode.wall_secs.is_finite()) {
+            continue;
+        }
+        wall_secs += episode.wall_secs;
+        by_category
+            .entry(episode.category.name())
+            .or_default()
+            .push(sim_secs / episode.wall_secs);
+    }
+    let count: usize = by_category.values().map(Vec::len).sum();
+    if count == 0 {
+        return None;
+    }
+    let categories: Vec<String> = by_category
+        .into_iter()
+        .map(|(name, mut speeds)| {
+            speeds.sort_by(f64::total_cmp);
+            let n = speeds.len();
+            let median = if n % 2 == 1 {
+                speeds[n / 2]
+            } else {
+                0.5 * (speeds[n / 2 - 1] + speeds[n / 2])
+            };
+            format!(
+                "{name} {median:.1}x ({:.1}–{:.1})",
+                speeds[0],
+                speeds[n - 1]
+            )
+        })
+        .collect();
+    Some(format!(
+        "Speed: {count} episodes in {wall_secs:.1} s of episode wall time; real time per \
+         episode, median (range): {}\n",
+        categories.join(", ")
+    ))
+}
+
 /// The paper's robot table for a results document: per category the pooled rates with their
 /// 95 % intervals over instances (Wilson where there is one instance), then a row per
 /// instance.

@@ -314,3 +314,50 @@ fn another_sensor_or_other_weights_make_another_run() {
     assert_eq!(own.segmentation, None);
     assert_eq!(network_weights(&BenchOptions::new(BenchTask::Pour)), None);
 }
+
+#[test]
+fn the_speed_line_gives_each_categorys_median_real_time_factor() {
+    let timed = |index, category, sim_secs: f64, wall_secs| EpisodeResult {
+        outcome: EpisodeOutcome {
+            sim_secs,
+            ..result(index, category, "cup", true, true).outcome
+        },
+        wall_secs,
+        ..result(index, category, "cup", true, true)
+    };
+    let episodes = vec![
+        timed(0, Category::WaterCup, 20.0, 2.0),
+        timed(1, Category::WaterCup, 30.0, 1.0),
+        timed(2, Category::WaterCup, 12.0, 1.0),
+        timed(3, Category::WineCup, 10.0, 1.0),
+        timed(4, Category::WineCup, 30.0, 1.0),
+        // Not timed: left out.
+        timed(5, Category::WineCup, 10.0, 0.0),
+    ];
+    let document = ResultsDocument::new(
+        BenchTask::Pour,
+        PoseSource::Oracle,
+        crate::CalibrationError::default(),
+        0,
+        episodes,
+        &[Category::WaterCup, Category::WineCup],
+    );
+    let line = speed_summary(&document.to_json());
+    assert_eq!(
+        line.as_deref(),
+        Some(
+            "Speed: 5 episodes in 6.0 s of episode wall time; real time per episode, median \
+             (range): water_cup 12.0x (10.0–30.0), wine_cup 20.0x (10.0–30.0)\n"
+        )
+    );
+    let empty = ResultsDocument::new(
+        BenchTask::Pour,
+        PoseSource::Oracle,
+        crate::CalibrationError::default(),
+        0,
+        Vec::new(),
+        &[Category::WaterCup],
+    );
+    assert_eq!(speed_summary(&empty.to_json()), None);
+    assert_eq!(speed_summary(&serde_json::json!({"task": 3})), None);
+}
