@@ -9,6 +9,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::chart::{font_bytes, read_results_json};
+use crate::stats::median;
 use crate::{EpisodeResult, Rate, TaskError};
 
 /// One instance's figures in one run.
@@ -34,11 +35,6 @@ pub struct InstancePoint {
     pub median_rotation_deg: Option<f64>,
     /// What lies beyond the training range, for the novel split's labelled instances.
     pub beyond_range: Option<String>,
-}
-
-fn median(mut values: Vec<f64>) -> Option<f64> {
-    values.sort_by(f64::total_cmp);
-    (!values.is_empty()).then(|| values[values.len() / 2])
 }
 
 /// Each instance's rates and errors over `episodes`, in name order. Success is the place or

@@ -4,6 +4,13 @@
 //! effect that the spread between instances shows (Kish): the cluster-robust variance of the
 //! pooled rate over its binomial variance, at least 1.
 
+/// The median of `values` (the upper of the two middle values for an even count); `None`
+/// for none.
+pub(crate) fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    (!values.is_empty()).then(|| values[values.len() / 2])
+}
+
 /// Successes out of attempts with 95 % intervals.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rate {

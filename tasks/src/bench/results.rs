@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use clearbench_sim::objects::Category;
 
 use super::{BenchTask, EpisodeResult};
+use crate::stats::median;
 use crate::{PoseSource, Rate, TaskError};
 
 /// An instance's name, its (picks, attempts) and its (stage successes, picks).
@@ -237,9 +238,9 @@ pub(super) fn write_atomically(path: &Path, document: &serde_json::Value) -> Res
 }
 
 /// How fast the run's episodes ran, a line: their wall time in all, and per category the
-/// median (and range) over its episodes of simulated time over wall time; `None` for a
-/// document with no timed episode, or not a results document. Episodes run in parallel
-/// (`--jobs`) each count their own wall time.
+/// median (the upper middle for an even count) and range over its episodes of simulated
+/// time over wall time; `None` for a document with no timed episode, or not a results
+/// document. Episodes run in parallel (`--jobs`) each count their own wall time.
 pub fn speed_summary(document: &serde_json::Value) -> Option<String> {
     let document: ResultsDocument = serde_json::from_value(document.clone()).ok()?;
     let mut by_category: std::collections::BTreeMap<&str, Vec<f64>> = Default::default();
@@ -256,26 +257,18 @@ pub fn speed_summary(document: &serde_json::Value) -> Option<String> {
             .push(sim_secs / episode.wall_secs);
     }
     let count: usize = by_category.values().map(Vec::len).sum();
-    if count == 0 {
-        return None;
-    }
     let categories: Vec<String> = by_category
         .into_iter()
-        .map(|(name, mut speeds)| {
-            speeds.sort_by(f64::total_cmp);
-            let n = speeds.len();
-            let median = if n % 2 == 1 {
-                speeds[n / 2]
-            } else {
-                0.5 * (speeds[n / 2 - 1] + speeds[n / 2])
-            };
-            format!(
-                "{name} {median:.1}x ({:.1}–{:.1})",
-                speeds[0],
-                speeds[n - 1]
-            )
+        .filter_map(|(name, speeds)| {
+            let low = speeds.iter().copied().fold(f64::INFINITY, f64::min);
+            let high = speeds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let median = median(speeds)?;
+            Some(format!("{name} {median:.1}x ({low:.1}–{high:.1})"))
         })
         .collect();
+    if categories.is_empty() {
+        return None;
+    }
     Some(format!(
         "Speed: {count} episodes in {wall_secs:.1} s of episode wall time; real time per \
          episode, median (range): {}\n",

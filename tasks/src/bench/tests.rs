@@ -158,6 +158,22 @@ fn result(
     }
 }
 
+/// The oracle's results document of `episodes` (seed 9, the default calibration error).
+fn document(
+    task: BenchTask,
+    episodes: Vec<EpisodeResult>,
+    categories: &[Category],
+) -> ResultsDocument {
+    ResultsDocument::new(
+        task,
+        PoseSource::Oracle,
+        crate::CalibrationError::default(),
+        9,
+        episodes,
+        categories,
+    )
+}
+
 #[test]
 fn the_results_document_counts_per_category_and_per_instance() {
     let episodes = vec![
@@ -167,11 +183,8 @@ fn the_results_document_counts_per_category_and_per_instance() {
         result(2, Category::WaterCup, "water_cup_b", true, true),
         result(4, Category::WineCup, "wine_cup_a", true, true),
     ];
-    let document = ResultsDocument::new(
+    let document = document(
         BenchTask::PickPlace,
-        PoseSource::Oracle,
-        crate::CalibrationError::default(),
-        9,
         episodes,
         &[Category::WaterCup, Category::WineCup],
     );
@@ -317,13 +330,11 @@ fn another_sensor_or_other_weights_make_another_run() {
 
 #[test]
 fn the_speed_line_gives_each_categorys_median_real_time_factor() {
-    let timed = |index, category, sim_secs: f64, wall_secs| EpisodeResult {
-        outcome: EpisodeOutcome {
-            sim_secs,
-            ..result(index, category, "cup", true, true).outcome
-        },
-        wall_secs,
-        ..result(index, category, "cup", true, true)
+    let timed = |index, category, sim_secs, wall_secs| {
+        let mut episode = result(index, category, "cup", true, true);
+        episode.outcome.sim_secs = sim_secs;
+        episode.wall_secs = wall_secs;
+        episode
     };
     let episodes = vec![
         timed(0, Category::WaterCup, 20.0, 2.0),
@@ -334,30 +345,16 @@ fn the_speed_line_gives_each_categorys_median_real_time_factor() {
         // Not timed: left out.
         timed(5, Category::WineCup, 10.0, 0.0),
     ];
-    let document = ResultsDocument::new(
-        BenchTask::Pour,
-        PoseSource::Oracle,
-        crate::CalibrationError::default(),
-        0,
-        episodes,
-        &[Category::WaterCup, Category::WineCup],
-    );
-    let line = speed_summary(&document.to_json());
+    let categories = [Category::WaterCup, Category::WineCup];
+    let line = speed_summary(&document(BenchTask::Pour, episodes, &categories).to_json());
     assert_eq!(
         line.as_deref(),
         Some(
             "Speed: 5 episodes in 6.0 s of episode wall time; real time per episode, median \
-             (range): water_cup 12.0x (10.0–30.0), wine_cup 20.0x (10.0–30.0)\n"
+             (range): water_cup 12.0x (10.0–30.0), wine_cup 30.0x (10.0–30.0)\n"
         )
     );
-    let empty = ResultsDocument::new(
-        BenchTask::Pour,
-        PoseSource::Oracle,
-        crate::CalibrationError::default(),
-        0,
-        Vec::new(),
-        &[Category::WaterCup],
-    );
+    let empty = document(BenchTask::Pour, Vec::new(), &categories);
     assert_eq!(speed_summary(&empty.to_json()), None);
     assert_eq!(speed_summary(&serde_json::json!({"task": 3})), None);
 }
