@@ -36,6 +36,30 @@ fn setup() -> Result<(SimWorld, nalgebra::Isometry3<f64>), Box<dyn std::error::E
     Ok((world, camera))
 }
 
+/// FNV-1a over a frame's images (colour, raw and true depth, ids, normals): equal digests
+/// from two builds mean byte-equal frames.
+fn digest(frame: &clearbench_sim::render::Frame) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    frame.rgb.iter().for_each(|p| eat(p));
+    for depth in [&frame.depth_raw, &frame.depth_gt, &frame.depth_opaque] {
+        depth.iter().for_each(|z| eat(&z.to_le_bytes()));
+    }
+    frame.instance.iter().for_each(|i| eat(&i.to_le_bytes()));
+    frame.category.iter().for_each(|c| eat(&[*c]));
+    frame
+        .normal
+        .iter()
+        .flatten()
+        .for_each(|n| eat(&n.to_le_bytes()));
+    frame.transparent.iter().for_each(|t| eat(&[u8::from(*t)]));
+    h
+}
+
 fn render_frame(c: &mut Criterion) {
     let (mut world, world_from_camera) = match setup() {
         Ok(s) => s,
@@ -51,11 +75,12 @@ fn render_frame(c: &mut Criterion) {
     if let Ok(frame) = renderer.render(&scene, &camera, &world_from_camera, DepthProfile::L515, 3) {
         let transparent = frame.transparent.iter().filter(|&&t| t).count();
         println!(
-            "{} triangles (BVH {:?}), {} rays per frame, {} transparent pixels",
+            "{} triangles (BVH {:?}), {} rays per frame, {} transparent pixels, frame digest {:016x}",
             scene.triangle_count(),
             scene.bvh_stats(),
             frame.rays_cast,
-            transparent
+            transparent,
+            digest(&frame)
         );
     }
     let mut group = c.benchmark_group("render");
