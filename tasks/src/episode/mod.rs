@@ -90,6 +90,10 @@ pub struct EpisodeProfile {
     pub wall_ms: f64,
     /// The looks: rendering the frame and the pose source's estimate, ms.
     pub looks_ms: f64,
+    /// Of the looks, rendering the frame (the render scene gathered or moved, then traced),
+    /// ms; the rest of them is the pose source's.
+    #[serde(default)]
+    pub look_frames_ms: f64,
     /// The physics steps by stage.
     pub physics: PhysicsProfile,
 }
@@ -100,16 +104,19 @@ impl EpisodeProfile {
         let physics_ms = self.physics.motors_ms + self.physics.step_ms;
         let rest_ms = (self.wall_ms - physics_ms - self.looks_ms).max(0.0);
         let share = |ms: f64| 100.0 * ms / self.wall_ms.max(f64::MIN_POSITIVE);
+        let frames_ms = self.look_frames_ms.min(self.looks_ms);
         format!(
             "{:.2} s of wall time for {sim_secs:.1} s simulated ({:.1}x real time): \
-             physics {:.0} ms ({:.1} %), looks {:.0} ms ({:.1} %), \
-             control, IK and logging {:.0} ms ({:.1} %)\n{}",
+             physics {:.0} ms ({:.1} %), looks {:.0} ms ({:.1} %: the frames {:.0} ms, \
+             the pose source {:.0} ms), control, IK and logging {:.0} ms ({:.1} %)\n{}",
             self.wall_ms / 1e3,
             sim_secs / (self.wall_ms / 1e3).max(f64::MIN_POSITIVE),
             physics_ms,
             share(physics_ms),
             self.looks_ms,
             share(self.looks_ms),
+            frames_ms,
+            self.looks_ms - frames_ms,
             rest_ms,
             share(rest_ms),
             self.physics.table()
@@ -202,4 +209,48 @@ fn models_of(names: &[&str]) -> Result<Vec<ObjectModel>, TaskError> {
                 .ok_or_else(|| TaskError::Usage(format!("unknown object instance {name:?}")))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::EpisodeProfile;
+    use clearbench_sim::PhysicsProfile;
+
+    #[test]
+    fn the_profile_splits_the_wall_time_and_the_looks() {
+        let profile = EpisodeProfile {
+            wall_ms: 1000.0,
+            looks_ms: 150.0,
+            look_frames_ms: 60.0,
+            physics: PhysicsProfile {
+                steps: 100,
+                motors_ms: 10.0,
+                step_ms: 790.0,
+                ..Default::default()
+            },
+        };
+        let report = profile.report(20.0);
+        assert!(
+            report.starts_with(
+                "1.00 s of wall time for 20.0 s simulated (20.0x real time): physics 800 ms \
+                 (80.0 %), looks 150 ms (15.0 %: the frames 60 ms, the pose source 90 ms), \
+                 control, IK and logging 50 ms (5.0 %)\n100 physics steps"
+            ),
+            "{report}"
+        );
+        // A profile written before the frames were timed reads as all pose source.
+        let Ok(old) = serde_json::from_str::<EpisodeProfile>(
+            r#"{"wall_ms": 10.0, "looks_ms": 4.0, "physics": {"steps": 1, "motors_ms": 0.0,
+                "step_ms": 5.0, "user_changes_ms": 0.0, "broad_phase_ms": 0.0,
+                "narrow_phase_ms": 0.0, "islands_ms": 0.0, "solver_ms": 0.0, "ccd_ms": 0.0,
+                "update_ms": 0.0, "contact_pairs": 0, "contact_points": 0, "constraints": 0}}"#,
+        ) else {
+            panic!("an older profile must still read");
+        };
+        assert_eq!(old.look_frames_ms, 0.0);
+        assert!(
+            old.report(1.0)
+                .contains("the frames 0 ms, the pose source 4 ms")
+        );
+    }
 }

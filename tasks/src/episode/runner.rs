@@ -160,6 +160,8 @@ pub(crate) struct Runner<'a> {
     /// When the runner was built, and the wall time its looks took, ms (for the profile).
     started: Instant,
     looks_ms: f64,
+    /// Of `looks_ms`, rendering the frames.
+    look_frames_ms: f64,
 }
 
 impl<'a> Runner<'a> {
@@ -229,6 +231,7 @@ impl<'a> Runner<'a> {
             renderer: Renderer::new(),
             started,
             looks_ms: 0.0,
+            look_frames_ms: 0.0,
         })
     }
 
@@ -251,7 +254,9 @@ impl<'a> Runner<'a> {
 
     fn look_now(&mut self) -> Result<Look, TaskError> {
         let k = self.looks;
+        let started = Instant::now();
         let (frame, observation) = self.observe(&CameraSpec::default())?;
+        self.look_frames_ms += started.elapsed().as_secs_f64() * 1e3;
         let time_secs = observation.time_secs;
         let truth = LookTruth::of_frame(&frame);
         let detections = detect(
@@ -340,6 +345,7 @@ impl<'a> Runner<'a> {
             profile: self.world.profile().map(|physics| EpisodeProfile {
                 wall_ms: self.started.elapsed().as_secs_f64() * 1e3,
                 looks_ms: self.looks_ms,
+                look_frames_ms: self.look_frames_ms,
                 physics: physics.clone(),
             }),
             ..outcome
