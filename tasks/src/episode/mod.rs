@@ -91,7 +91,8 @@ pub struct EpisodeProfile {
     /// The looks: rendering the frame and the pose source's estimate, ms.
     pub looks_ms: f64,
     /// Of the looks, rendering the frame (the render scene gathered or moved, then traced),
-    /// ms; the rest of them is the pose source's.
+    /// ms; the rest of them is the pose source's estimate, and the look's log when one is
+    /// written.
     #[serde(default)]
     pub look_frames_ms: f64,
     /// The physics steps by stage.
@@ -104,19 +105,18 @@ impl EpisodeProfile {
         let physics_ms = self.physics.motors_ms + self.physics.step_ms;
         let rest_ms = (self.wall_ms - physics_ms - self.looks_ms).max(0.0);
         let share = |ms: f64| 100.0 * ms / self.wall_ms.max(f64::MIN_POSITIVE);
-        let frames_ms = self.look_frames_ms.min(self.looks_ms);
         format!(
             "{:.2} s of wall time for {sim_secs:.1} s simulated ({:.1}x real time): \
              physics {:.0} ms ({:.1} %), looks {:.0} ms ({:.1} %: the frames {:.0} ms, \
-             the pose source {:.0} ms), control, IK and logging {:.0} ms ({:.1} %)\n{}",
+             the pose source and logging {:.0} ms), control, IK and logging {:.0} ms ({:.1} %)\n{}",
             self.wall_ms / 1e3,
             sim_secs / (self.wall_ms / 1e3).max(f64::MIN_POSITIVE),
             physics_ms,
             share(physics_ms),
             self.looks_ms,
             share(self.looks_ms),
-            frames_ms,
-            self.looks_ms - frames_ms,
+            self.look_frames_ms,
+            self.looks_ms - self.look_frames_ms,
             rest_ms,
             share(rest_ms),
             self.physics.table()
@@ -233,7 +233,8 @@ mod tests {
         assert!(
             report.starts_with(
                 "1.00 s of wall time for 20.0 s simulated (20.0x real time): physics 800 ms \
-                 (80.0 %), looks 150 ms (15.0 %: the frames 60 ms, the pose source 90 ms), \
+                 (80.0 %), looks 150 ms (15.0 %: the frames 60 ms, the pose source and \
+                 logging 90 ms), \
                  control, IK and logging 50 ms (5.0 %)\n100 physics steps"
             ),
             "{report}"
@@ -250,7 +251,7 @@ mod tests {
         assert_eq!(old.look_frames_ms, 0.0);
         assert!(
             old.report(1.0)
-                .contains("the frames 0 ms, the pose source 4 ms")
+                .contains("the frames 0 ms, the pose source and logging 4 ms")
         );
     }
 }
