@@ -38,6 +38,9 @@ pub enum SimError {
         /// The value.
         value: f64,
     },
+    /// A robot simplification that cannot be applied to this robot.
+    #[error("robot simplification: {0}")]
+    Simplification(String),
     /// A camera or rendering parameter that is out of range.
     #[error("camera: {0}")]
     Camera(String),

@@ -3,7 +3,9 @@
 //!
 //! - [`objects`]: the ClearPose categories as generated meshes, instances, split and `s_prior`.
 //! - [`SimRobot`]: a URDF loaded as a fixed-base Rapier multibody with a position motor on
-//!   every movable joint, gravity-compensated so it holds any commanded configuration.
+//!   every movable joint, gravity-compensated so it holds any commanded configuration; joints
+//!   a task never moves can be locked, and leaf joints (the fingers) taken out of the
+//!   multibody onto impulse joints ([`RobotSimplification`]).
 //! - [`render`]: the synthetic RGB-D camera (ray-traced glass, a depth sensor model that fails
 //!   on it, ground truth).
 //! - [`SimWorld`]: the scene ([`WorldSpec`]) stepped at a fixed timestep ([`TIMESTEP_SECS`]);

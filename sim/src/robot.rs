@@ -1,4 +1,5 @@
-//! A URDF robot as a fixed-base Rapier multibody with position motors.
+//! A URDF robot as a fixed-base Rapier multibody with position motors; joints named in
+//! [`RobotSimplification::impulse_joints`] hang from it on Rapier impulse joints instead.
 
 use std::path::Path;
 
@@ -7,7 +8,7 @@ use clearbench_robot::{
 };
 use nalgebra::{DVector, Isometry3, Vector3};
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 use crate::SimError;
 use crate::convert::{isometry_from_pose, pose_from_isometry};
@@ -39,8 +40,9 @@ impl Default for MotorGains {
     }
 }
 
-/// How the simulated robot may be simplified for speed without changing what a task sees
-/// (the default changes nothing).
+/// How the simulated robot may be simplified for speed (the default changes nothing). Locked
+/// joints and merged links change nothing a task sees; impulse joints change how the joints
+/// named give under load, slightly.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RobotSimplification {
     /// Movable joints held fixed at their start value: the multibody loses their degrees of
@@ -49,12 +51,30 @@ pub struct RobotSimplification {
     /// Merge links attached by fixed joints into their parents (their frames are still
     /// available through [`SimRobot::world_from_link`]).
     pub merge_fixed_links: bool,
+    /// Movable joints simulated outside the multibody: the joint's child link, which must
+    /// have no children, is a free rigid body held to its parent by a Rapier impulse joint
+    /// with the same axis, limits and motor. A contact on such a link (a finger's on what it
+    /// grasps) is then solved between two rigid bodies, without the multibody's
+    /// factorisation, and the multibody loses the joint's degree of freedom; the joint itself
+    /// is solved by impulses, which give slightly under load.
+    pub impulse_joints: Vec<String>,
 }
 
-/// One movable joint as seen in the multibody; `handle` is `None` for a locked joint.
+/// How one movable joint is simulated.
+#[derive(Clone, Copy, Debug)]
+enum DofJoint {
+    /// Held at [`DofLink::locked_at`].
+    Locked,
+    /// A degree of freedom of the multibody.
+    Multibody(MultibodyJointHandle),
+    /// An impulse joint between its parent's body and its child's.
+    Impulse(ImpulseJointHandle),
+}
+
+/// One movable joint as simulated.
 #[derive(Clone, Copy, Debug)]
 struct DofLink {
-    handle: Option<MultibodyJointHandle>,
+    joint: DofJoint,
     /// The value a locked joint holds.
     locked_at: f64,
     axis: JointAxis,
@@ -127,6 +147,7 @@ impl SimRobot {
         bodies: &mut RigidBodySet,
         colliders: &mut ColliderSet,
         multibodies: &mut MultibodyJointSet,
+        impulse_joints: &mut ImpulseJointSet,
     ) -> Result<Self, SimError> {
         let model = doc.model()?;
         model.check_configuration(q0)?;
@@ -164,19 +185,27 @@ impl SimRobot {
             .iter()
             .map(|j| robot.joints[j.urdf_joint_index].name.as_str())
             .collect();
-        let handles = urdf.insert_using_multibody_joints(
+        let impulse_names: Vec<&str> = simplification
+            .impulse_joints
+            .iter()
+            .map(String::as_str)
+            .collect();
+        let handles = insert_links_and_joints(
+            urdf,
+            &joint_names,
+            &impulse_names,
             bodies,
             colliders,
             multibodies,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
+            impulse_joints,
+        )?;
 
         let mut link_bodies = vec![None; model.links.len()];
-        for (link, handle) in body_links.iter().zip(&handles.links) {
-            link_bodies[*link] = Some(handle.body);
+        for (link, &handle) in body_links.iter().zip(&handles.links) {
+            link_bodies[*link] = Some(handle);
             // A robot under motor control never sleeps: a sleeping multibody ignores new motor
             // targets (the arm would freeze after coming to rest once).
-            if let Some(body) = bodies.get_mut(handle.body) {
+            if let Some(body) = bodies.get_mut(handle) {
                 *body.activation_mut() = RigidBodyActivation::cannot_sleep();
             }
         }
@@ -184,7 +213,7 @@ impl SimRobot {
             joint_names
                 .iter()
                 .position(|&j| j == name)
-                .and_then(|k| handles.joints[k].joint)
+                .and_then(|k| handles.joints[k])
         })?;
         let mut robot = Self {
             warnings,
@@ -195,33 +224,58 @@ impl SimRobot {
             world_from_base,
             command: q0.clone(),
         };
-        robot.set_joint_positions(q0, bodies, multibodies)?;
+        robot.set_joint_positions(q0, bodies, multibodies, impulse_joints)?;
         Ok(robot)
     }
 
     /// Joint positions in configuration order, rad or m.
-    pub fn joint_positions(&self, multibodies: &MultibodyJointSet) -> DVector<f64> {
+    pub fn joint_positions(
+        &self,
+        bodies: &RigidBodySet,
+        multibodies: &MultibodyJointSet,
+        impulse_joints: &ImpulseJointSet,
+    ) -> DVector<f64> {
         DVector::from_iterator(
             self.dofs.len(),
-            self.dofs.iter().map(|d| match d.handle {
-                None => d.locked_at,
-                Some(handle) => multibodies
+            self.dofs.iter().map(|d| match d.joint {
+                DofJoint::Locked => d.locked_at,
+                DofJoint::Multibody(handle) => multibodies
                     .get(handle)
                     .and_then(|(mb, link)| mb.link(link))
                     .map_or(0.0, |l| l.joint.coords()[d.coordinate] as f64),
+                DofJoint::Impulse(handle) => impulse_joints
+                    .get(handle)
+                    .and_then(|joint| impulse_frames(joint, bodies))
+                    .map_or(0.0, |(f1, f2)| {
+                        let relative = f1.inverse() * f2;
+                        match d.axis {
+                            JointAxis::LinX => relative.translation.x,
+                            _ => relative.rotation.scaled_axis().x,
+                        }
+                    }),
             }),
         )
     }
 
     /// Joint velocities in configuration order, rad/s or m/s.
-    pub fn joint_velocities(&self, multibodies: &MultibodyJointSet) -> DVector<f64> {
+    pub fn joint_velocities(
+        &self,
+        bodies: &RigidBodySet,
+        multibodies: &MultibodyJointSet,
+        impulse_joints: &ImpulseJointSet,
+    ) -> DVector<f64> {
         DVector::from_iterator(
             self.dofs.len(),
-            self.dofs.iter().map(|d| {
-                d.handle
-                    .and_then(|handle| multibodies.get(handle))
+            self.dofs.iter().map(|d| match d.joint {
+                DofJoint::Locked => 0.0,
+                DofJoint::Multibody(handle) => multibodies
+                    .get(handle)
                     .and_then(|(mb, link)| mb.link(link).map(|l| mb.joint_velocity(l)[0]))
-                    .map_or(0.0, |v| v as f64)
+                    .map_or(0.0, |v| v as f64),
+                DofJoint::Impulse(handle) => impulse_joints
+                    .get(handle)
+                    .and_then(|joint| impulse_joint_velocity(joint, d.axis, bodies))
+                    .unwrap_or(0.0),
             }),
         )
     }
@@ -233,11 +287,15 @@ impl SimRobot {
         q: &DVector<f64>,
         bodies: &mut RigidBodySet,
         multibodies: &mut MultibodyJointSet,
+        impulse_joints: &ImpulseJointSet,
     ) -> Result<(), SimError> {
         self.model.check_configuration(q)?;
-        let current = self.joint_positions(multibodies);
+        let current = self.joint_positions(bodies, multibodies, impulse_joints);
         for (k, d) in self.dofs.iter().enumerate() {
-            if let Some((mb, link_id)) = d.handle.and_then(|h| multibodies.get_mut(h)) {
+            let DofJoint::Multibody(handle) = d.joint else {
+                continue;
+            };
+            if let Some((mb, link_id)) = multibodies.get_mut(handle) {
                 let Some(link) = mb.link(link_id) else {
                     continue;
                 };
@@ -248,15 +306,35 @@ impl SimRobot {
                 mb.generalized_velocity_mut()[assembly] = 0.0;
             }
         }
-        self.set_joint_velocities_zero(multibodies);
-        if let Some((mb, _)) = self
-            .dofs
-            .iter()
-            .find_map(|d| d.handle)
-            .and_then(|h| multibodies.get_mut(h))
-        {
+        if let Some((mb, _)) = self.multibody_handle().and_then(|h| multibodies.get_mut(h)) {
+            mb.generalized_velocity_mut().fill(0.0);
             mb.forward_kinematics(bodies, true);
             mb.update_rigid_bodies(bodies, true);
+        }
+        // The impulse joints' children follow their parents, now placed.
+        for (k, d) in self.dofs.iter().enumerate() {
+            let DofJoint::Impulse(handle) = d.joint else {
+                continue;
+            };
+            let Some(joint) = impulse_joints.get(handle) else {
+                continue;
+            };
+            let Some(parent) = bodies.get(joint.body1()) else {
+                continue;
+            };
+            let motion = match d.axis {
+                JointAxis::LinX => Isometry3::translation(q[k], 0.0, 0.0),
+                _ => Isometry3::rotation(Vector3::x() * q[k]),
+            };
+            let pose = isometry_from_pose(parent.position())
+                * isometry_from_pose(&joint.data.local_frame1)
+                * motion
+                * isometry_from_pose(&joint.data.local_frame2).inverse();
+            if let Some(child) = bodies.get_mut(joint.body2()) {
+                child.set_position(pose_from_isometry(&pose), true);
+                child.set_linvel(Vector::ZERO, true);
+                child.set_angvel(Vector::ZERO, true);
+            }
         }
         // Mark the moved links as user-modified so that Rapier moves their colliders before
         // the next collision detection; otherwise the first step still sees the links where
@@ -271,15 +349,12 @@ impl SimRobot {
         Ok(())
     }
 
-    fn set_joint_velocities_zero(&self, multibodies: &mut MultibodyJointSet) {
-        if let Some((mb, _)) = self
-            .dofs
-            .iter()
-            .find_map(|d| d.handle)
-            .and_then(|h| multibodies.get_mut(h))
-        {
-            mb.generalized_velocity_mut().fill(0.0);
-        }
+    /// A joint of the multibody, if any joint is in it.
+    fn multibody_handle(&self) -> Option<MultibodyJointHandle> {
+        self.dofs.iter().find_map(|d| match d.joint {
+            DofJoint::Multibody(handle) => Some(handle),
+            _ => None,
+        })
     }
 
     /// Sets the commanded configuration, clamped to the joint limits; every value must be
@@ -332,21 +407,37 @@ impl SimRobot {
 
     /// Updates every motor's target for this step: the command plus the spring offset that
     /// compensates gravity at the measured configuration.
-    pub fn update_motors(&mut self, gravity: &Vector3<f64>, multibodies: &mut MultibodyJointSet) {
-        let q = self.joint_positions(multibodies);
+    pub fn update_motors(
+        &mut self,
+        gravity: &Vector3<f64>,
+        bodies: &RigidBodySet,
+        multibodies: &mut MultibodyJointSet,
+        impulse_joints: &mut ImpulseJointSet,
+    ) {
+        let q = self.joint_positions(bodies, multibodies, impulse_joints);
         forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
         let hold = gravity_torques(&self.model, &self.scratch, gravity);
         for (k, d) in self.dofs.iter().enumerate() {
-            let Some((mb, link_id)) = d.handle.and_then(|h| multibodies.get_mut(h)) else {
-                continue;
-            };
-            let Some(link) = mb.link_mut(link_id) else {
-                continue;
+            let data = match d.joint {
+                DofJoint::Locked => continue,
+                DofJoint::Multibody(handle) => {
+                    let Some(link) = multibodies
+                        .get_mut(handle)
+                        .and_then(|(mb, link_id)| mb.link_mut(link_id))
+                    else {
+                        continue;
+                    };
+                    &mut link.joint.data
+                }
+                DofJoint::Impulse(handle) => {
+                    let Some(joint) = impulse_joints.get_mut(handle, false) else {
+                        continue;
+                    };
+                    &mut joint.data
+                }
             };
             let target = self.command[k] + hold[k] / d.stiffness;
-            link.joint
-                .data
-                .set_motor_model(d.axis, MotorModel::ForceBased)
+            data.set_motor_model(d.axis, MotorModel::ForceBased)
                 .set_motor_position(
                     d.axis,
                     target as Real,
@@ -366,6 +457,7 @@ impl SimRobot {
         name: &str,
         bodies: &RigidBodySet,
         multibodies: &MultibodyJointSet,
+        impulse_joints: &ImpulseJointSet,
     ) -> Result<Isometry3<f64>, SimError> {
         let link = self.model.link_id(name)?;
         let mut ancestor = link;
@@ -381,7 +473,7 @@ impl SimRobot {
         if let (true, Some(pose)) = (ancestor == link, world_from_ancestor) {
             return Ok(pose);
         }
-        let q = self.joint_positions(multibodies);
+        let q = self.joint_positions(bodies, multibodies, impulse_joints);
         forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
         let model_pose = |l: usize| self.scratch.world_from_link[l];
         Ok(match world_from_ancestor {
@@ -433,24 +525,24 @@ fn fill_missing_colliders(
     }
 }
 
-/// The simulated joint of each configuration coordinate: its multibody joint (`joint_of` by
-/// name; none where `locked`), its axis and its motor's gains.
+/// The simulated joint of each configuration coordinate: its multibody or impulse joint
+/// (`joint_of` by name; none where `locked`), its axis and its motor's gains.
 fn dof_links(
     model: &RobotModel,
     q0: &DVector<f64>,
     gains: &MotorGains,
     locked: &[(String, f64)],
-    joint_of: impl Fn(&str) -> Option<MultibodyJointHandle>,
+    joint_of: impl Fn(&str) -> Option<DofJoint>,
 ) -> Result<Vec<DofLink>, SimError> {
     let mut dofs = Vec::with_capacity(model.n_dof());
     for (dof, joint) in model.movable_joints().enumerate() {
-        let handle = if locked.iter().any(|(name, _)| *name == joint.name) {
-            None
+        let simulated = if locked.iter().any(|(name, _)| *name == joint.name) {
+            DofJoint::Locked
         } else {
-            Some(joint_of(&joint.name).ok_or_else(|| SimError::UnknownBody {
-                name: format!("multibody joint for `{}`", joint.name),
+            joint_of(&joint.name).ok_or_else(|| SimError::UnknownBody {
+                name: format!("simulated joint for `{}`", joint.name),
                 valid: Vec::new(),
-            })?)
+            })?
         };
         let prismatic = joint.kind == JointKind::Prismatic;
         let saturation = if prismatic {
@@ -459,7 +551,7 @@ fn dof_links(
             gains.revolute_saturation_rad
         };
         dofs.push(DofLink {
-            handle,
+            joint: simulated,
             locked_at: q0[dof],
             axis: if prismatic {
                 JointAxis::LinX
@@ -474,4 +566,131 @@ fn dof_links(
         });
     }
     Ok(dofs)
+}
+
+/// The world frames of an impulse joint's two ends, on its parent and on its child.
+fn impulse_frames(
+    joint: &ImpulseJoint,
+    bodies: &RigidBodySet,
+) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
+    let parent = bodies.get(joint.body1())?;
+    let child = bodies.get(joint.body2())?;
+    Some((
+        isometry_from_pose(parent.position()) * isometry_from_pose(&joint.data.local_frame1),
+        isometry_from_pose(child.position()) * isometry_from_pose(&joint.data.local_frame2),
+    ))
+}
+
+/// The rate of an impulse joint's coordinate along or about its `axis` (the joint frame's x):
+/// the child's velocity relative to the parent's.
+fn impulse_joint_velocity(
+    joint: &ImpulseJoint,
+    axis: JointAxis,
+    bodies: &RigidBodySet,
+) -> Option<f64> {
+    let (parent_frame, child_frame) = impulse_frames(joint, bodies)?;
+    let parent = bodies.get(joint.body1())?;
+    let child = bodies.get(joint.body2())?;
+    let x = parent_frame.rotation * Vector3::x();
+    let relative = match axis {
+        JointAxis::LinX => {
+            let at = crate::convert::vector(&child_frame.translation.vector);
+            child.velocity_at_point(at) - parent.velocity_at_point(at)
+        }
+        _ => child.angvel() - parent.angvel(),
+    };
+    Some(x.dot(&Vector3::new(
+        relative.x as f64,
+        relative.y as f64,
+        relative.z as f64,
+    )))
+}
+
+/// A robot's bodies and joints once inserted: each link's body, in the order of
+/// [`UrdfRobot::links`], and each joint's handle, in the order of [`UrdfRobot::joints`]
+/// (`None` where the multibody refused the joint).
+struct InsertedRobot {
+    links: Vec<RigidBodyHandle>,
+    joints: Vec<Option<DofJoint>>,
+}
+
+/// Inserts the links of `urdf` and its joints: those whose URDF name (`joint_names`, in
+/// the order of `urdf.joints`) is in `impulse` as impulse joints, the others into one
+/// multibody without self-contacts. With impulse joints, every robot collider is put in a
+/// collision group of its own, so that no two of the robot's links touch either way.
+fn insert_links_and_joints(
+    urdf: UrdfRobot,
+    joint_names: &[&str],
+    impulse: &[&str],
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    multibodies: &mut MultibodyJointSet,
+    impulse_joints: &mut ImpulseJointSet,
+) -> Result<InsertedRobot, SimError> {
+    for name in impulse {
+        if !joint_names.contains(name) {
+            return Err(SimError::Simplification(format!(
+                "no joint `{name}` to simulate as an impulse joint; the joints are: {}",
+                joint_names.join(", ")
+            )));
+        }
+    }
+    // Every link at or below an impulse joint's child is a free body: a multibody joint
+    // there would make it a second multibody's root.
+    let mut free = vec![false; urdf.links.len()];
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for (joint, name) in urdf.joints.iter().zip(joint_names) {
+            if (impulse.contains(name) || free[joint.link1]) && !free[joint.link2] {
+                free[joint.link2] = true;
+                grew = true;
+            }
+        }
+    }
+    for (joint, name) in urdf.joints.iter().zip(joint_names) {
+        if free[joint.link1] && !impulse.contains(name) {
+            return Err(SimError::Simplification(format!(
+                "joint `{name}` hangs below an impulse joint and must be one too"
+            )));
+        }
+    }
+    let robot_only = (!impulse.is_empty())
+        .then(|| InteractionGroups::new(Group::GROUP_1, !Group::GROUP_1, InteractionTestMode::And));
+    let links: Vec<RigidBodyHandle> = urdf
+        .links
+        .into_iter()
+        .map(|link| {
+            let body = bodies.insert(link.body);
+            for collider in link.colliders {
+                let mut collider = collider.collider;
+                if let Some(groups) = robot_only {
+                    collider.set_collision_groups(groups);
+                }
+                colliders.insert_with_parent(collider, body, bodies);
+            }
+            body
+        })
+        .collect();
+    let joints = urdf
+        .joints
+        .into_iter()
+        .zip(joint_names)
+        .map(|(joint, name)| {
+            let (parent, child) = (links[joint.link1], links[joint.link2]);
+            if impulse.contains(name) {
+                let mut data = joint.joint;
+                data.set_contacts_enabled(false);
+                return Some(DofJoint::Impulse(
+                    impulse_joints.insert(parent, child, data, false),
+                ));
+            }
+            let handle = multibodies.insert(parent, child, joint.joint, false)?;
+            if let Some((multibody, _)) = multibodies.get_mut(handle) {
+                multibody.set_self_contacts_enabled(false);
+            }
+            Some(DofJoint::Multibody(handle))
+        })
+        .collect();
+    Ok(InsertedRobot { links, joints })
 }

@@ -215,6 +215,7 @@ impl SimWorld {
                 &mut physics.bodies,
                 &mut physics.colliders,
                 &mut physics.multibody_joints,
+                &mut physics.impulse_joints,
             )?);
         }
 
@@ -408,7 +409,12 @@ impl SimWorld {
         let motors_started = self.profile.is_some().then(Instant::now);
         // Joint motors track the command, compensating gravity at the current state.
         if let Some(robot) = &mut self.robot {
-            robot.update_motors(&self.gravity, &mut self.physics.multibody_joints);
+            robot.update_motors(
+                &self.gravity,
+                &self.physics.bodies,
+                &mut self.physics.multibody_joints,
+                &mut self.physics.impulse_joints,
+            );
         }
         let motors_ms = motors_started.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3);
         // Contacts, constraints and integration.
@@ -554,22 +560,31 @@ impl SimWorld {
 
     /// Measured joint positions of the robot, configuration order, rad or m.
     pub fn joint_positions(&self) -> Result<DVector<f64>, SimError> {
-        Ok(self
-            .robot_or_err()?
-            .joint_positions(&self.physics.multibody_joints))
+        Ok(self.robot_or_err()?.joint_positions(
+            &self.physics.bodies,
+            &self.physics.multibody_joints,
+            &self.physics.impulse_joints,
+        ))
     }
 
     /// Measured joint velocities of the robot, rad/s or m/s.
     pub fn joint_velocities(&self) -> Result<DVector<f64>, SimError> {
-        Ok(self
-            .robot_or_err()?
-            .joint_velocities(&self.physics.multibody_joints))
+        Ok(self.robot_or_err()?.joint_velocities(
+            &self.physics.bodies,
+            &self.physics.multibody_joints,
+            &self.physics.impulse_joints,
+        ))
     }
 
     /// Teleports the robot to `q`, at rest, and commands it to hold there.
     pub fn set_joint_positions(&mut self, q: &DVector<f64>) -> Result<(), SimError> {
         let (robot, physics) = self.robot_and_physics()?;
-        robot.set_joint_positions(q, &mut physics.bodies, &mut physics.multibody_joints)
+        robot.set_joint_positions(
+            q,
+            &mut physics.bodies,
+            &mut physics.multibody_joints,
+            &physics.impulse_joints,
+        )
     }
 
     /// Commands the robot's joint motors to `q` (clamped to the limits).
@@ -593,7 +608,12 @@ impl SimWorld {
     /// Pose of a robot link (any URDF link, frames included) in the world.
     pub fn link_pose(&mut self, link: &str) -> Result<Isometry3<f64>, SimError> {
         let (robot, physics) = self.robot_and_physics()?;
-        robot.world_from_link(link, &physics.bodies, &physics.multibody_joints)
+        robot.world_from_link(
+            link,
+            &physics.bodies,
+            &physics.multibody_joints,
+            &physics.impulse_joints,
+        )
     }
 
     /// The full dynamic state (pose and velocity of every body, in insertion order) as bytes,

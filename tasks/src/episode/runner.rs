@@ -3,8 +3,9 @@
 
 use clearbench_perception::{Detection, Observation};
 use clearbench_robot::fetch::{
-    FINGER_FACE_INSET_M, GRIPPER_LINK, HEAD_CAMERA_FRAME, HEAD_TILT_JOINT, IDLE_IN_TABLE_TASKS,
-    READY, SHOULDER_PAN_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK, WRIST_FLEX_JOINT,
+    FINGER_FACE_INSET_M, FINGER_JOINTS, GRIPPER_LINK, HEAD_CAMERA_FRAME, HEAD_TILT_JOINT,
+    IDLE_IN_TABLE_TASKS, READY, SHOULDER_PAN_JOINT, TABLE_VIEW_HEAD_TILT_RAD, TUCK,
+    WRIST_FLEX_JOINT,
 };
 use clearbench_robot::ik::{
     ConfigurationLimit, Controlled, FrameTask, Limit, PostureTask, VelocityLimit, reach,
@@ -181,7 +182,8 @@ impl<'a> Runner<'a> {
         let ready = model.configuration_from_named(READY.into_iter().chain(head))?;
         let look = model.configuration_from_named(TUCK.into_iter().chain(head))?;
         // The wheels, head and bellows stay put: locking them and merging the links on fixed
-        // joints makes a physics step about twice as fast.
+        // joints makes a physics step about twice as fast. The fingers hang from the gripper
+        // on impulse joints.
         let simplification = RobotSimplification {
             locked_joints: IDLE_IN_TABLE_TASKS
                 .iter()
@@ -189,6 +191,13 @@ impl<'a> Runner<'a> {
                 .map(|name| (*name).to_owned())
                 .collect(),
             merge_fixed_links: true,
+            // The fingers' contacts with what they hold are then solved between rigid
+            // bodies, outside the arm's factorised mass matrix: a held wine glass's physics
+            // step costs about a third less.
+            impulse_joints: FINGER_JOINTS
+                .iter()
+                .map(|name| (*name).to_owned())
+                .collect(),
         };
         let spec = WorldSpec {
             robot: Some((doc.clone(), look.clone())),
