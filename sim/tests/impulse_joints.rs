@@ -13,10 +13,11 @@ fn fetch() -> Result<(UrdfDocument, DVector<f64>), Box<dyn std::error::Error>> {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/robots/fetch/fetch.urdf");
     let doc = UrdfDocument::load(&urdf, &PackagePath::default())?;
     // The arm where the tasks' IK starts from, the fingers apart by different amounts.
-    let q0 = doc.model()?.configuration_from_named(READY.into_iter().chain([
-        (FINGER_JOINTS[0], 0.03),
-        (FINGER_JOINTS[1], 0.02),
-    ]))?;
+    let q0 = doc.model()?.configuration_from_named(
+        READY
+            .into_iter()
+            .chain([(FINGER_JOINTS[0], 0.03), (FINGER_JOINTS[1], 0.02)]),
+    )?;
     Ok((doc, q0))
 }
 
