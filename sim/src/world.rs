@@ -24,7 +24,8 @@ pub const TIMESTEP_SECS: f64 = 1.0 / 240.0;
 /// mass matrix and its factorisation, recomputed every substep: at 2 a pick and place steps
 /// about 1.6× as fast, but a held cup of water slips 8 mm (median; at most 19 mm) down the
 /// fingers during the carry, against 3 mm (at most 7 mm) at 4 and at 8 substeps (30 seeded
-/// pours each). Below 4 the grasp is not converged, so 4 it stays.
+/// pours each; the fingers then in the multibody). Below 4 the grasp is not converged, so 4
+/// it stays.
 pub const SOLVER_SUBSTEPS: usize = 4;
 
 /// Standard gravity, m/s².
