@@ -319,17 +319,15 @@ impl SimRobot {
             let Some(joint) = impulse_joints.get(handle) else {
                 continue;
             };
-            let Some(parent) = bodies.get(joint.body1()) else {
+            let Some((parent_frame, _)) = impulse_frames(joint, bodies) else {
                 continue;
             };
             let motion = match d.axis {
                 JointAxis::LinX => Isometry3::translation(q[k], 0.0, 0.0),
                 _ => Isometry3::rotation(Vector3::x() * q[k]),
             };
-            let pose = isometry_from_pose(parent.position())
-                * isometry_from_pose(&joint.data.local_frame1)
-                * motion
-                * isometry_from_pose(&joint.data.local_frame2).inverse();
+            let pose =
+                parent_frame * motion * isometry_from_pose(&joint.data.local_frame2).inverse();
             if let Some(child) = bodies.get_mut(joint.body2()) {
                 child.set_position(pose_from_isometry(&pose), true);
                 child.set_linvel(Vector::ZERO, true);
@@ -418,6 +416,13 @@ impl SimRobot {
         forward_kinematics(&self.model, &self.world_from_base, &q, &mut self.scratch);
         let hold = gravity_torques(&self.model, &self.scratch, gravity);
         for (k, d) in self.dofs.iter().enumerate() {
+            let motor = JointMotor {
+                target_pos: (self.command[k] + hold[k] / d.stiffness) as Real,
+                stiffness: d.stiffness as Real,
+                damping: d.damping as Real,
+                max_force: d.max_effort as Real,
+                ..Default::default()
+            };
             let data = match d.joint {
                 DofJoint::Locked => continue,
                 DofJoint::Multibody(handle) => {
@@ -430,21 +435,22 @@ impl SimRobot {
                     &mut link.joint.data
                 }
                 DofJoint::Impulse(handle) => {
-                    let Some(joint) = impulse_joints.get_mut(handle, false) else {
+                    // Every mutable access to an impulse joint makes Rapier lay out its joint
+                    // constraints anew, so a motor that holds its setting is left alone.
+                    let unchanged = impulse_joints
+                        .get(handle)
+                        .and_then(|joint| joint.data.motor(d.axis))
+                        .is_some_and(|m| same_setting(m, &motor));
+                    let Some(joint) = impulse_joints.get_mut(handle, false).filter(|_| !unchanged)
+                    else {
                         continue;
                     };
                     &mut joint.data
                 }
             };
-            let target = self.command[k] + hold[k] / d.stiffness;
             data.set_motor_model(d.axis, MotorModel::ForceBased)
-                .set_motor_position(
-                    d.axis,
-                    target as Real,
-                    d.stiffness as Real,
-                    d.damping as Real,
-                )
-                .set_motor_max_force(d.axis, d.max_effort as Real);
+                .set_motor_position(d.axis, motor.target_pos, motor.stiffness, motor.damping)
+                .set_motor_max_force(d.axis, motor.max_force);
         }
     }
 
@@ -573,12 +579,19 @@ fn impulse_frames(
     joint: &ImpulseJoint,
     bodies: &RigidBodySet,
 ) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
-    let parent = bodies.get(joint.body1())?;
-    let child = bodies.get(joint.body2())?;
-    Some((
+    let (parent, child) = (bodies.get(joint.body1())?, bodies.get(joint.body2())?);
+    Some(frames_of(joint, parent, child))
+}
+
+fn frames_of(
+    joint: &ImpulseJoint,
+    parent: &RigidBody,
+    child: &RigidBody,
+) -> (Isometry3<f64>, Isometry3<f64>) {
+    (
         isometry_from_pose(parent.position()) * isometry_from_pose(&joint.data.local_frame1),
         isometry_from_pose(child.position()) * isometry_from_pose(&joint.data.local_frame2),
-    ))
+    )
 }
 
 /// The rate of an impulse joint's coordinate along or about its `axis` (the joint frame's x):
@@ -588,9 +601,8 @@ fn impulse_joint_velocity(
     axis: JointAxis,
     bodies: &RigidBodySet,
 ) -> Option<f64> {
-    let (parent_frame, child_frame) = impulse_frames(joint, bodies)?;
-    let parent = bodies.get(joint.body1())?;
-    let child = bodies.get(joint.body2())?;
+    let (parent, child) = (bodies.get(joint.body1())?, bodies.get(joint.body2())?);
+    let (parent_frame, child_frame) = frames_of(joint, parent, child);
     let x = parent_frame.rotation * Vector3::x();
     let relative = match axis {
         JointAxis::LinX => {
@@ -604,6 +616,16 @@ fn impulse_joint_velocity(
         relative.y as f64,
         relative.z as f64,
     )))
+}
+
+/// Whether motor `a` already has `b`'s force-based setting (target, gains, force limit).
+fn same_setting(a: &JointMotor, b: &JointMotor) -> bool {
+    a.model == MotorModel::ForceBased
+        && a.target_pos == b.target_pos
+        && a.target_vel == 0.0
+        && a.stiffness == b.stiffness
+        && a.damping == b.damping
+        && a.max_force == b.max_force
 }
 
 /// A robot's bodies and joints once inserted: each link's body, in the order of

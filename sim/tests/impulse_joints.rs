@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use clearbench_robot::fetch::{FINGER_JOINTS, FINGER_LINKS, IDLE_IN_TABLE_TASKS, READY};
-use clearbench_robot::{KinematicsData, PackagePath, UrdfDocument, forward_kinematics};
+use clearbench_robot::{KinematicsData, PackagePath, RobotModel, UrdfDocument, forward_kinematics};
 use clearbench_sim::{RobotSimplification, SimError, SimWorld, TIMESTEP_SECS, WorldSpec};
 use nalgebra::{DVector, Isometry3};
 
@@ -38,15 +38,16 @@ fn world_with(impulse_joints: &[&str]) -> Result<SimWorld, Box<dyn std::error::E
 
 /// Largest distance between each finger link as simulated and where the kinematic model puts
 /// it at the measured configuration, m.
-fn off_axis_m(world: &mut SimWorld) -> Result<f64, Box<dyn std::error::Error>> {
-    let (doc, _) = fetch()?;
-    let model = doc.model()?;
-    let mut data = KinematicsData::new(&model);
+fn off_axis_m(
+    world: &mut SimWorld,
+    model: &RobotModel,
+    data: &mut KinematicsData,
+) -> Result<f64, Box<dyn std::error::Error>> {
     forward_kinematics(
-        &model,
+        model,
         &Isometry3::identity(),
         &world.joint_positions()?,
-        &mut data,
+        data,
     );
     let mut worst = 0.0f64;
     for link in FINGER_LINKS {
@@ -69,6 +70,7 @@ fn impulse_fingers_read_back_follow_and_stay_on_their_axes()
         .into_iter()
         .collect::<Result<Vec<_>, _>>()?;
     let mut world = world_with(&FINGER_JOINTS)?;
+    let mut data = KinematicsData::new(&model);
 
     // Placed where they were asked to be, at rest.
     let q = world.joint_positions()?;
@@ -86,7 +88,7 @@ fn impulse_fingers_read_back_follow_and_stay_on_their_axes()
             v[k]
         );
     }
-    assert!(off_axis_m(&mut world)? < 1e-5);
+    assert!(off_axis_m(&mut world, &model, &mut data)? < 1e-5);
 
     // Commanded apart, each reaches its command within a millimetre in a second, on its axis.
     let mut command = q0.clone();
@@ -96,7 +98,7 @@ fn impulse_fingers_read_back_follow_and_stay_on_their_axes()
     let mut worst_off_axis = 0.0f64;
     for _ in 0..(1.0 / TIMESTEP_SECS).round() as usize {
         world.step();
-        worst_off_axis = worst_off_axis.max(off_axis_m(&mut world)?);
+        worst_off_axis = worst_off_axis.max(off_axis_m(&mut world, &model, &mut data)?);
     }
     let q = world.joint_positions()?;
     for &k in &fingers {
