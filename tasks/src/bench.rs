@@ -3,15 +3,15 @@
 
 use std::fs;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
-use clearbench_sim::render::DepthProfile;
+use clearbench_sim::render::{DepthProfile, Renderer};
 use std::time::Instant;
 
 use clearbench_robot::{PackagePath, UrdfDocument};
 use clearbench_sim::objects::{Category, Split, all_instances};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 
 use crate::record::EpisodeLog;
 pub use crate::stats::Rate;
@@ -274,41 +274,33 @@ pub fn bench(options: &BenchOptions) -> Result<serde_json::Value, TaskError> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs)
-        .build()
-        .map_err(|e| TaskError::Usage(format!("--jobs {}: {e}", options.jobs)))?;
-    let results: Vec<EpisodeResult> =
-        pool.install(|| -> Result<Vec<EpisodeResult>, TaskError> {
-            list.par_iter()
-                .map(|planned| {
-                    let Planned {
-                        index,
-                        seed,
-                        instance,
-                        ..
-                    } = planned;
-                    if let Some(done) = finished(*index, *seed, instance) {
-                        bar.inc(1);
-                        return Ok(done);
-                    }
-                    let start = Instant::now();
-                    let log = EpisodeLog::in_dirs(
-                        options.mcap_dir.as_deref(),
-                        options.rrd_dir.as_deref(),
-                        *index,
-                    );
-                    let outcome = caught(|| run_episode(options, &doc, planned, &log));
-                    bar.inc(1);
-                    let result = episode_result(planned, outcome, start.elapsed().as_secs_f64());
-                    let path = episode_path(*index);
-                    serde_json::to_value(&result)
-                        .map_err(|e| TaskError::Output(format!("cannot encode an episode: {e}")))
-                        .and_then(|v| write_atomically(&path, &v))?;
-                    Ok(result)
-                })
-                .collect::<Result<Vec<_>, TaskError>>()
-        })?;
+    let run_planned = |planned: &Planned, renderer: &Mutex<Renderer>| {
+        let Planned {
+            index,
+            seed,
+            instance,
+            ..
+        } = planned;
+        if let Some(done) = finished(*index, *seed, instance) {
+            bar.inc(1);
+            return Ok(done);
+        }
+        let start = Instant::now();
+        let log = EpisodeLog::in_dirs(
+            options.mcap_dir.as_deref(),
+            options.rrd_dir.as_deref(),
+            *index,
+        );
+        let outcome = caught(|| run_episode(options, &doc, planned, &log, Some(renderer)));
+        bar.inc(1);
+        let result = episode_result(planned, outcome, start.elapsed().as_secs_f64());
+        let path = episode_path(*index);
+        serde_json::to_value(&result)
+            .map_err(|e| TaskError::Output(format!("cannot encode an episode: {e}")))
+            .and_then(|v| write_atomically(&path, &v))?;
+        Ok(result)
+    };
+    let results = in_workers(&list, options.jobs, run_planned)?;
     bar.finish_and_clear();
 
     let mut document = ResultsDocument::new(
@@ -356,6 +348,7 @@ fn check_options(options: &BenchOptions) -> Result<(), TaskError> {
         stage1_weights: options.stage1_weights.as_deref(),
         segmentation_weights: options.segmentation_weights.as_deref(),
         pose_weights: options.pose_weights.as_deref(),
+        renderer: None,
     }
     .check()?;
     crate::episode::perceive::check_source(&options.pose_source, &sensor_weights(options))
@@ -433,7 +426,7 @@ pub fn run_one(
     let doc = UrdfDocument::load(&options.urdf, &PackagePath::with_env([]))?;
     log.prepare()?;
     let start = Instant::now();
-    let outcome = caught(|| run_episode(options, &doc, planned, log));
+    let outcome = caught(|| run_episode(options, &doc, planned, log, None));
     Ok(episode_result(
         planned,
         outcome,
@@ -508,12 +501,52 @@ fn pick_distractors(pool: &[String], target: &str, seed: u64) -> Vec<String> {
         .collect()
 }
 
-/// One episode of `options.task`.
+/// Runs `work` on every item of `list` in `jobs` worker threads, each with its own head-camera
+/// renderer; the results in the list's order, or the error of the first item that failed.
+///
+/// The workers are plain threads, not a rayon pool of `jobs` threads: the parallel parts of
+/// an episode (its frame, TransNet) then run on rayon's global pool, every core, so that
+/// `--jobs 1` leaves no core idle while an episode looks. Physics stays on the worker.
+fn in_workers<T: Send>(
+    list: &[Planned],
+    jobs: usize,
+    work: impl Fn(&Planned, &Mutex<Renderer>) -> Result<T, TaskError> + Sync,
+) -> Result<Vec<T>, TaskError> {
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let done: Mutex<Vec<(usize, Result<T, TaskError>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, list.len().max(1)) {
+            scope.spawn(|| {
+                let renderer = Mutex::new(Renderer::new());
+                while !failed.load(Ordering::Relaxed) {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(planned) = list.get(k) else { break };
+                    let result = work(planned, &renderer);
+                    if result.is_err() {
+                        failed.store(true, Ordering::Relaxed);
+                    }
+                    done.lock()
+                        .unwrap_or_else(|poisoned| poisoned.into_inner())
+                        .push((k, result));
+                }
+            });
+        }
+    });
+    let mut done = done
+        .into_inner()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    done.sort_by_key(|(k, _)| *k);
+    done.into_iter().map(|(_, result)| result).collect()
+}
+
+/// One episode of `options.task`, with the worker's head-camera renderer if it lends one.
 fn run_episode(
     options: &BenchOptions,
     doc: &UrdfDocument,
     planned: &Planned,
     log: &EpisodeLog,
+    renderer: Option<&Mutex<Renderer>>,
 ) -> Result<EpisodeOutcome, TaskError> {
     let run = EpisodeRun {
         pose_source: &options.pose_source,
@@ -525,6 +558,7 @@ fn run_episode(
         stage1_weights: options.stage1_weights.as_deref(),
         segmentation_weights: options.segmentation_weights.as_deref(),
         pose_weights: options.pose_weights.as_deref(),
+        renderer,
     };
     let (instance, seed) = (planned.instance.as_str(), planned.seed);
     match planned.bowl.as_deref() {

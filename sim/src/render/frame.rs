@@ -148,6 +148,12 @@ pub struct Renderer {
     scratch: Scratch,
 }
 
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer").finish_non_exhaustive()
+    }
+}
+
 impl Renderer {
     /// A renderer with no buffers yet.
     pub fn new() -> Self {

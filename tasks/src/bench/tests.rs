@@ -358,3 +358,46 @@ fn the_speed_line_gives_each_categorys_median_real_time_factor() {
     assert_eq!(speed_summary(&empty.to_json()), None);
     assert_eq!(speed_summary(&serde_json::json!({"task": 3})), None);
 }
+
+fn planned(index: usize) -> Planned {
+    Planned {
+        index,
+        seed: index as u64,
+        category: Category::WaterCup,
+        instance: format!("cup {index}"),
+        bowl: None,
+        distractors: Vec::new(),
+    }
+}
+
+#[test]
+fn workers_return_results_in_the_list_order_and_the_first_error() {
+    let list: Vec<Planned> = (0..23).map(planned).collect();
+    for jobs in [1, 2, 3, 40] {
+        let seen = Mutex::new(Vec::new());
+        let results = in_workers(&list, jobs, |p, renderer| {
+            // Each worker lends its episodes one renderer, free between them.
+            assert!(renderer.try_lock().is_ok());
+            seen.lock().map(|mut s| s.push(p.index)).ok();
+            Ok(p.index * 10)
+        });
+        let expected: Vec<usize> = (0..23).map(|k| k * 10).collect();
+        assert_eq!(results.ok(), Some(expected), "{jobs} jobs");
+        let mut seen = seen.into_inner().unwrap_or_default();
+        seen.sort_unstable();
+        assert_eq!(
+            seen,
+            (0..23).collect::<Vec<_>>(),
+            "each item once, {jobs} jobs"
+        );
+    }
+    let failing = in_workers(&list, 2, |p, _| match p.index {
+        7 | 12 => Err(TaskError::Usage(format!("item {}", p.index))),
+        k => Ok(k),
+    });
+    assert!(
+        matches!(&failing, Err(TaskError::Usage(m)) if m == "item 7"),
+        "{failing:?}"
+    );
+    assert_eq!(in_workers(&[], 2, |p, _| Ok(p.index)).ok(), Some(vec![]));
+}

@@ -16,8 +16,9 @@ mod runner;
 mod seeds;
 
 use std::path::Path;
+use std::sync::Mutex;
 
-use clearbench_sim::render::DepthProfile;
+use clearbench_sim::render::{DepthProfile, Renderer};
 
 pub use perceive::{ExternalEstimator, LookOracle, ORACLE_MIN_PIXELS, PoseSource, TARGET_IOU};
 pub use pick_place::pick_and_place;
@@ -157,6 +158,10 @@ pub struct EpisodeRun<'a> {
     /// Stage-2 weights of the camera source (TransNet's or the baseline's) to use instead of
     /// the shipped ones.
     pub pose_weights: Option<&'a Path>,
+    /// The head camera's renderer, for a worker that runs episode after episode: its frame
+    /// buffers then outlive one episode instead of being allocated, and faulted in, at every
+    /// episode's look. `None`: the episode makes its own. The frames are the same either way.
+    pub renderer: Option<&'a Mutex<Renderer>>,
 }
 
 impl<'a> EpisodeRun<'a> {
@@ -172,6 +177,7 @@ impl<'a> EpisodeRun<'a> {
             stage1_weights: None,
             segmentation_weights: None,
             pose_weights: None,
+            renderer: None,
         }
     }
 

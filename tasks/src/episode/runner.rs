@@ -19,6 +19,7 @@ use clearbench_sim::objects::Category;
 use clearbench_sim::render::{CameraSpec, DepthProfile, Frame, RenderScene, Renderer};
 use clearbench_sim::{ObjectPlacement, RobotSimplification, SimWorld, WorldSpec};
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use super::perceive::{LookTruth, SensorWeights, category_of, detect, observation_of};
@@ -157,12 +158,31 @@ pub(crate) struct Runner<'a> {
     /// The render scene of the last look, moved to the world's state at the next one.
     scene: Option<RenderScene>,
     /// The head camera's renderer, with the workspaces of its frames.
-    renderer: Renderer,
+    renderer: CameraRenderer<'a>,
     /// When the runner was built, and the wall time its looks took, ms (for the profile).
     started: Instant,
     looks_ms: f64,
     /// Of `looks_ms`, rendering the frames.
     look_frames_ms: f64,
+}
+
+/// The renderer of an episode's head camera: its own, or one its worker lends it.
+enum CameraRenderer<'a> {
+    Own(Box<Renderer>),
+    Shared(&'a Mutex<Renderer>),
+}
+
+impl CameraRenderer<'_> {
+    fn with<T>(&mut self, f: impl FnOnce(&mut Renderer) -> T) -> T {
+        match self {
+            Self::Own(renderer) => f(renderer),
+            // A worker's renderer serves one episode at a time; a panicked episode leaves
+            // nothing half-written that the next frame reads (every buffer is refitted).
+            Self::Shared(shared) => f(&mut shared
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner())),
+        }
+    }
 }
 
 impl<'a> Runner<'a> {
@@ -236,7 +256,10 @@ impl<'a> Runner<'a> {
             calibration,
             looks: 0,
             scene: None,
-            renderer: Renderer::new(),
+            renderer: match run.renderer {
+                Some(shared) => CameraRenderer::Shared(shared),
+                None => CameraRenderer::Own(Box::default()),
+            },
             started,
             looks_ms: 0.0,
             look_frames_ms: 0.0,
@@ -312,13 +335,15 @@ impl<'a> Runner<'a> {
             None => RenderScene::from_world(&mut self.world, self.seeds.scene())?,
         };
         let scene = self.scene.insert(scene);
-        let frame = self.renderer.render(
-            scene,
-            camera,
-            &world_from_camera,
-            self.sensor,
-            self.seeds.sensor(k),
-        )?;
+        let frame = self.renderer.with(|renderer| {
+            renderer.render(
+                scene,
+                camera,
+                &world_from_camera,
+                self.sensor,
+                self.seeds.sensor(k),
+            )
+        })?;
         let time_secs = self.world.time_secs();
         let observation = observation_of(&frame, world_from_camera * self.calibration, time_secs);
         Ok((frame, observation))
