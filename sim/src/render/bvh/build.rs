@@ -40,19 +40,37 @@ enum BuildKind {
     Inner(usize, usize),
 }
 
-/// Binary SAH builder state.
-struct Builder<'a> {
-    bounds: &'a [(Vec3, Vec3)],
-    centroids: &'a [Vec3],
+/// The binary build tree: the triangles' build order, which leaves index, and the nodes.
+struct BuildTree {
     order: Vec<u32>,
     nodes: Vec<BuildNode>,
 }
 
+/// Triangles a subtree needs before its two halves are built in parallel.
+pub(super) const PARALLEL_MIN: usize = 2048;
+
+/// Binary SAH builder state: the triangles' boxes and centroids, by input index.
+struct Builder<'a> {
+    bounds: &'a [(Vec3, Vec3)],
+    centroids: &'a [Vec3],
+}
+
 impl Builder<'_> {
-    fn build(&mut self, first: usize, count: usize, depth: usize) -> usize {
+    /// Builds the subtree over `order`, the triangles at positions `first..` of the build
+    /// order (which it partitions in place), appending its nodes to `nodes`; returns the
+    /// subtree root's index there. Large subtrees build their halves in parallel, each into
+    /// nodes of its own appended afterwards: the tree is the same whatever the threads.
+    fn build(
+        &self,
+        order: &mut [u32],
+        first: usize,
+        depth: usize,
+        nodes: &mut Vec<BuildNode>,
+    ) -> usize {
+        let count = order.len();
         let (mut min, mut max) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
         let (mut cmin, mut cmax) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-        for &i in &self.order[first..first + count] {
+        for &i in order.iter() {
             let (lo, hi) = self.bounds[i as usize];
             min = min.min(lo);
             max = max.max(hi);
@@ -68,39 +86,54 @@ impl Builder<'_> {
             nodes.len() - 1
         };
         if count <= W {
-            return leaf(&mut self.nodes);
+            return leaf(nodes);
         }
-        let left = match self.sah_split(first, count, min, max, cmin, cmax, depth) {
+        let left = match self.sah_split(order, min, max, cmin, cmax, depth) {
             Some(left) => left,
-            None if count <= MAX_LEAF => return leaf(&mut self.nodes),
+            None if count <= MAX_LEAF => return leaf(nodes),
             // Coincident centroids or a deep tree: halve.
             None => {
                 let axis = (cmax - cmin).max_position();
-                let slice = &mut self.order[first..first + count];
                 let centroids = self.centroids;
-                slice.select_nth_unstable_by(count / 2, |&a, &b| {
+                order.select_nth_unstable_by(count / 2, |&a, &b| {
                     centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
                 });
                 count / 2
             }
         };
-        let l = self.build(first, left, depth + 1);
-        let r = self.build(first + left, count - left, depth + 1);
-        self.nodes.push(BuildNode {
+        let (lo, hi) = order.split_at_mut(left);
+        let (l, r) = if count >= PARALLEL_MIN {
+            let ((l, left_nodes), (r, right_nodes)) = rayon::join(
+                || {
+                    let mut own = Vec::new();
+                    (self.build(lo, first, depth + 1, &mut own), own)
+                },
+                || {
+                    let mut own = Vec::new();
+                    (self.build(hi, first + left, depth + 1, &mut own), own)
+                },
+            );
+            (
+                append(nodes, left_nodes) + l,
+                append(nodes, right_nodes) + r,
+            )
+        } else {
+            let l = self.build(lo, first, depth + 1, nodes);
+            (l, self.build(hi, first + left, depth + 1, nodes))
+        };
+        nodes.push(BuildNode {
             min,
             max,
             kind: BuildKind::Inner(l, r),
         });
-        self.nodes.len() - 1
+        nodes.len() - 1
     }
 
-    /// Partitions by the cheapest binned SAH split over the three axes and returns the left
-    /// count, or `None` when a leaf is cheaper (and allowed) or nothing separates.
-    #[allow(clippy::too_many_arguments, reason = "the node's bounds, passed once")]
+    /// Partitions `order` by the cheapest binned SAH split over the three axes and returns
+    /// the left count, or `None` when a leaf is cheaper (and allowed) or nothing separates.
     fn sah_split(
-        &mut self,
-        first: usize,
-        count: usize,
+        &self,
+        order: &mut [u32],
         min: Vec3,
         max: Vec3,
         cmin: Vec3,
@@ -110,6 +143,7 @@ impl Builder<'_> {
         if depth >= SAH_DEPTH {
             return None;
         }
+        let count = order.len();
         let extent = cmax - cmin;
         let mut best = (f32::MAX, 0usize, 0usize);
         for axis in 0..3 {
@@ -119,7 +153,7 @@ impl Builder<'_> {
             let scale = BINS as f32 / extent[axis];
             let mut bin_count = [0usize; BINS];
             let mut bin_bounds = [(Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)); BINS];
-            for &i in &self.order[first..first + count] {
+            for &i in order.iter() {
                 let c = self.centroids[i as usize][axis];
                 let b = (((c - cmin[axis]) * scale) as usize).min(BINS - 1);
                 bin_count[b] += 1;
@@ -164,17 +198,29 @@ impl Builder<'_> {
         }
         let (axis, split) = (best.1, best.2);
         let scale = BINS as f32 / extent[axis];
-        let slice = &mut self.order[first..first + count];
         let mut left = 0;
-        for k in 0..slice.len() {
-            let c = self.centroids[slice[k] as usize][axis];
+        for k in 0..order.len() {
+            let c = self.centroids[order[k] as usize][axis];
             if ((((c - cmin[axis]) * scale) as usize).min(BINS - 1)) < split {
-                slice.swap(k, left);
+                order.swap(k, left);
                 left += 1;
             }
         }
         Some(left)
     }
+}
+
+/// Appends the nodes of a subtree built on its own to `nodes`, its child indices moved with
+/// them; returns the offset they moved by.
+fn append(nodes: &mut Vec<BuildNode>, subtree: Vec<BuildNode>) -> usize {
+    let base = nodes.len();
+    nodes.extend(subtree.into_iter().map(|mut node| {
+        if let BuildKind::Inner(l, r) = node.kind {
+            node.kind = BuildKind::Inner(l + base, r + base);
+        }
+        node
+    }));
+    base
 }
 
 impl Bvh {
@@ -200,21 +246,29 @@ impl Bvh {
         if triangles.is_empty() {
             return bvh;
         }
-        let mut builder = Builder {
+        let builder = Builder {
             bounds: &bounds,
             centroids: &centroids,
+        };
+        let mut build = BuildTree {
             order: (0..triangles.len() as u32).collect(),
             nodes: Vec::new(),
         };
-        let root = builder.build(0, triangles.len(), 0);
+        let root = builder.build(&mut build.order, 0, 0, &mut build.nodes);
         bvh.nodes.push(Node::EMPTY);
-        bvh.fill(0, &[root], &builder, triangles);
+        bvh.fill(0, &[root], &build, triangles);
         bvh
     }
 
     /// Fills node `index` with `children` of the build tree, opening the largest inner
     /// children until all eight slots are used.
-    fn fill(&mut self, index: usize, children: &[usize], build: &Builder, triangles: &[[Vec3; 3]]) {
+    fn fill(
+        &mut self,
+        index: usize,
+        children: &[usize],
+        build: &BuildTree,
+        triangles: &[[Vec3; 3]],
+    ) {
         let mut slots: Vec<usize> = children.to_vec();
         while slots.len() < NODE_W {
             let widest = slots

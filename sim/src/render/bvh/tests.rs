@@ -255,3 +255,59 @@ fn a_refitted_tree_finds_what_a_new_one_finds() {
     }
     assert!(hits > 1200, "only {hits} of 3000 rays hit");
 }
+
+/// A tree large enough that its halves are built in parallel (`rayon::join`) is the same
+/// tree, node for node and packet for packet, on one thread and on four.
+#[test]
+fn the_tree_does_not_depend_on_the_threads() -> Result<(), rayon::ThreadPoolBuildError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut point = |s: f32| {
+        Vec3::new(
+            rng.random_range(-s..s),
+            rng.random_range(-s..s),
+            rng.random_range(-s..s),
+        )
+    };
+    let tris: Vec<[Vec3; 3]> = (0..6 * build::PARALLEL_MIN)
+        .map(|_| {
+            let c = point(1.0);
+            [c + point(0.05), c + point(0.05), c + point(0.05)]
+        })
+        .collect();
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map(|pool| pool.install(|| Bvh::build(&tris)))
+    };
+    let (serial, parallel) = (on(1)?, on(4)?);
+    let bits = |b: &Bvh| {
+        let nodes: Vec<(Vec<u32>, [u32; NODE_W])> = b
+            .nodes
+            .iter()
+            .map(|n| {
+                (
+                    n.bounds
+                        .iter()
+                        .flatten()
+                        .flatten()
+                        .map(|x| x.to_bits())
+                        .collect(),
+                    n.child,
+                )
+            })
+            .collect();
+        let packets: Vec<u32> = b
+            .packets
+            .iter()
+            .flat_map(|p| [p.v0, p.e1, p.e2])
+            .flatten()
+            .flat_map(|lanes| lanes.to_array())
+            .map(f32::to_bits)
+            .collect();
+        (nodes, packets, b.order.clone(), b.leaves)
+    };
+    assert!(serial.nodes.len() > 100);
+    assert!(bits(&serial) == bits(&parallel), "the trees differ");
+    Ok(())
+}
