@@ -10,7 +10,7 @@ use nalgebra::{Isometry3, Point3, Translation3};
 
 use super::layout::{DISTRACTOR_REGION_M, PICK_REGION_M, upright_layout};
 use super::perceive::category_of;
-use super::runner::{PickFailure, Runner, estimate_of, tilt_deg};
+use super::runner::{PickFailure, RaisedLook, Runner, estimate_of, tilt_deg};
 use super::seeds::EpisodeSeeds;
 use super::{EpisodeOutcome, EpisodeRun, models_of};
 use crate::record::EventLevel;
@@ -142,7 +142,12 @@ fn pick_and_place_in(
     runner.event(EventLevel::Info, "phase: settle");
     runner.settle(0.3)?;
     runner.event(EventLevel::Info, "phase: perceive");
-    let look = runner.look()?;
+    // The arm rises to the ready pose while the robot perceives.
+    let RaisedLook {
+        look,
+        at_look,
+        raised,
+    } = runner.look_raising_arm()?;
     let failed = |runner: &Runner, failure: String, tilt_deg: Option<f64>| EpisodeOutcome {
         place_success: Some(false),
         failure: Some(failure),
@@ -152,9 +157,15 @@ fn pick_and_place_in(
     };
     let (target, obstacles) = match look.split(instance) {
         Ok(split) => split,
-        Err(failure) => return Ok(failed(runner, failure, None)),
+        // The episode ends at its look.
+        Err(failure) => {
+            return Ok(EpisodeOutcome {
+                sim_secs: at_look.time_secs,
+                ..failed(runner, failure, None)
+            });
+        }
     };
-    let pose_error = Some(runner.pose_error(instance, &target)?);
+    let pose_error = Some(runner.pose_error_at(&at_look, instance, &target)?);
     let failed = |runner: &Runner, failure: String, tilt_deg: f64| EpisodeOutcome {
         pose_error,
         ..failed(runner, failure, Some(tilt_deg))
@@ -162,7 +173,7 @@ fn pick_and_place_in(
     let estimate = estimate_of(&target, 0);
     // Carry above the tallest other detection.
     let tallest = obstacles.iter().map(|o| o.size_m[2]).fold(0.0, f64::max);
-    runner.raise_arm()?;
+    raised?;
     let grasp = match runner.plan_grasp(&estimate, category_of(&target), &obstacles) {
         Ok(g) => g,
         Err(e) => {

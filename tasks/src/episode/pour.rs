@@ -10,9 +10,9 @@ use nalgebra::Point3;
 
 use super::layout::{BOWL_REGION_M, CUP_REGION_M, upright_layout};
 use super::perceive::category_of;
-use super::runner::{PickFailure, Runner, estimate_of};
+use super::runner::{PickFailure, RaisedLook, Runner, estimate_of};
 use super::seeds::EpisodeSeeds;
-use super::{EpisodeOutcome, EpisodeRun, models_of};
+use super::{EpisodeOutcome, EpisodeRun, PoseError, models_of};
 use crate::TaskError;
 use crate::record::EventLevel;
 
@@ -135,7 +135,14 @@ fn pour_in(
     runner.event(EventLevel::Info, "phase: settle");
     let water = fill_cup(runner, cup)?;
     runner.event(EventLevel::Info, "phase: perceive");
-    let look = runner.look()?;
+    // An episode that ends at its look ends with the water as it was then.
+    let fraction_at_look = in_bowl(runner, bowl, bowl_model, &water)?;
+    // The arm rises to the ready pose while the robot perceives.
+    let RaisedLook {
+        look,
+        at_look,
+        raised,
+    } = runner.look_raising_arm()?;
     let failed = |runner: &Runner, failure: String| -> Result<EpisodeOutcome, TaskError> {
         Ok(EpisodeOutcome {
             pour_success: Some(false),
@@ -145,11 +152,19 @@ fn pour_in(
             ..EpisodeOutcome::default()
         })
     };
+    let failed_at_look = |failure: String, pose_error: Option<PoseError>| EpisodeOutcome {
+        pour_success: Some(false),
+        pour_fraction: Some(fraction_at_look),
+        failure: Some(failure),
+        sim_secs: at_look.time_secs,
+        pose_error,
+        ..EpisodeOutcome::default()
+    };
     let (cup_detection, obstacles) = match look.split(cup) {
         Ok(split) => split,
-        Err(failure) => return failed(runner, failure),
+        Err(failure) => return Ok(failed_at_look(failure, None)),
     };
-    let pose_error = Some(runner.pose_error(cup, &cup_detection)?);
+    let pose_error = Some(runner.pose_error_at(&at_look, cup, &cup_detection)?);
     let failed = |runner: &Runner, failure: String| -> Result<EpisodeOutcome, TaskError> {
         Ok(EpisodeOutcome {
             pose_error,
@@ -159,10 +174,10 @@ fn pour_in(
     // The bowl is the detection the task points at as the bowl.
     let bowl_estimate = match look.split(bowl) {
         Ok((detection, _)) => estimate_of(&detection, 1),
-        Err(failure) => return failed(runner, failure),
+        Err(failure) => return Ok(failed_at_look(failure, pose_error)),
     };
     let cup_estimate = estimate_of(&cup_detection, 0);
-    runner.raise_arm()?;
+    raised?;
     let grasp = match runner.plan_grasp(&cup_estimate, category_of(&cup_detection), &obstacles) {
         Ok(g) => g,
         Err(e) => return failed(runner, e.to_string()),

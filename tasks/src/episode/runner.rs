@@ -98,6 +98,37 @@ pub(crate) struct Look {
     pub truth: LookTruth,
 }
 
+/// What the world was when the head camera looked: where an episode that ends at its look
+/// ends, and the truth its detections are scored against.
+pub(crate) struct AtLook {
+    /// Simulated time, s.
+    pub time_secs: f64,
+    /// Every object's true pose.
+    poses: Vec<(String, Isometry3<f64>)>,
+}
+
+impl AtLook {
+    fn of(world: &SimWorld) -> Result<Self, TaskError> {
+        let poses = world
+            .objects()
+            .keys()
+            .map(|name| Ok((name.clone(), world.body_pose(name)?)))
+            .collect::<Result<_, TaskError>>()?;
+        Ok(Self {
+            time_secs: world.time_secs(),
+            poses,
+        })
+    }
+}
+
+/// A look taken while the arm rose ([`Runner::look_raising_arm`]).
+pub(crate) struct RaisedLook {
+    pub look: Look,
+    pub at_look: AtLook,
+    /// How the raise went: an episode that goes on past its look fails with its error.
+    pub raised: Result<(), TaskError>,
+}
+
 impl Look {
     /// The detection the task means by the simulated object `name`, and the others (the
     /// obstacles, false positives included), as the planner's estimates. Fails with the
@@ -283,6 +314,86 @@ impl<'a> Runner<'a> {
         look
     }
 
+    /// The look, and the arm raised to the ready pose ([`Runner::raise_arm`]) while the pose
+    /// source works: the raise does not depend on what the robot sees, so a robot would move
+    /// while it perceives. The frame and the pose source run on this thread (its networks'
+    /// caches are this thread's) and the raise's physics on another, so the look's wall time
+    /// hides behind the raise's. The look and the raise are those of [`Runner::look`] then
+    /// [`Runner::raise_arm`], bit for bit; an episode that ends at the look, its target not
+    /// detected, ends as of [`RaisedLook::at_look`] and ignores `raised`. A logged or
+    /// profiled episode, or one with an external estimator, does the two one after the
+    /// other (the log stays in time order, the profile splits, and the estimator is called
+    /// from the thread that gave it).
+    pub fn look_raising_arm(&mut self) -> Result<RaisedLook, TaskError> {
+        let at_look = AtLook::of(&self.world)?;
+        let one_after_other = self.controller.recorder().is_some()
+            || self.world.profile().is_some()
+            || self.external.is_some()
+            || *self.source == PoseSource::External;
+        if one_after_other {
+            let look = self.look()?;
+            let raised = self.raise_arm();
+            return Ok(RaisedLook {
+                look,
+                at_look,
+                raised,
+            });
+        }
+        let k = self.looks;
+        self.looks += 1;
+        let camera = CameraSpec::default();
+        let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
+        self.gather_scene()?;
+        let time_secs = self.world.time_secs();
+        let path = raise_path(&self.model, &self.ready, self.controller.commanded())?;
+        let (world, controller) = (&mut self.world, &mut self.controller);
+        let (look, raised) = std::thread::scope(|scope| {
+            let raising = scope.spawn(move || -> Result<(), TaskError> {
+                for (target, secs) in path {
+                    controller.move_joints(world, &target, secs)?;
+                }
+                Ok(())
+            });
+            let look = (|| -> Result<Look, TaskError> {
+                let scene = self
+                    .scene
+                    .as_ref()
+                    .ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
+                let frame = self.renderer.with(|renderer| {
+                    renderer.render(
+                        scene,
+                        &camera,
+                        &world_from_camera,
+                        self.sensor,
+                        self.seeds.sensor(k),
+                    )
+                })?;
+                let observation =
+                    observation_of(&frame, world_from_camera * self.calibration, time_secs);
+                let truth = LookTruth::of_frame(&frame);
+                let detections = detect(
+                    self.source,
+                    None,
+                    &self.weights,
+                    &observation,
+                    &truth,
+                    &self.seeds,
+                    k,
+                )?;
+                Ok(Look { detections, truth })
+            })();
+            let raised = raising
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (look, raised)
+        });
+        Ok(RaisedLook {
+            look: look?,
+            at_look,
+            raised,
+        })
+    }
+
     fn look_now(&mut self) -> Result<Look, TaskError> {
         let k = self.looks;
         let started = Instant::now();
@@ -327,14 +438,11 @@ impl<'a> Runner<'a> {
         let k = self.looks;
         self.looks += 1;
         let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
-        let scene = match self.scene.take() {
-            Some(mut scene) => {
-                scene.update_from_world(&mut self.world)?;
-                scene
-            }
-            None => RenderScene::from_world(&mut self.world, self.seeds.scene())?,
-        };
-        let scene = self.scene.insert(scene);
+        self.gather_scene()?;
+        let scene = self
+            .scene
+            .as_ref()
+            .ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
         let frame = self.renderer.with(|renderer| {
             renderer.render(
                 scene,
@@ -349,9 +457,42 @@ impl<'a> Runner<'a> {
         Ok((frame, observation))
     }
 
-    /// How far `detection` is from the truth of the simulated object `name` (scoring only).
-    pub fn pose_error(&self, name: &str, detection: &Detection) -> Result<PoseError, TaskError> {
-        let truth = self.world.body_pose(name)?;
+    /// The render scene moved to the world's state (gathered at the episode's first look).
+    fn gather_scene(&mut self) -> Result<(), TaskError> {
+        let scene = match self.scene.take() {
+            Some(mut scene) => {
+                scene.update_from_world(&mut self.world)?;
+                scene
+            }
+            None => RenderScene::from_world(&mut self.world, self.seeds.scene())?,
+        };
+        self.scene = Some(scene);
+        Ok(())
+    }
+
+    /// How far `detection` is from the truth of the simulated object `name` at a look
+    /// (scoring only).
+    pub fn pose_error_at(
+        &self,
+        at_look: &AtLook,
+        name: &str,
+        detection: &Detection,
+    ) -> Result<PoseError, TaskError> {
+        let truth = at_look
+            .poses
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, pose)| *pose)
+            .ok_or_else(|| TaskError::Output(format!("no object {name} at the look")))?;
+        self.pose_error_of(truth, name, detection)
+    }
+
+    fn pose_error_of(
+        &self,
+        truth: Isometry3<f64>,
+        name: &str,
+        detection: &Detection,
+    ) -> Result<PoseError, TaskError> {
         let size = self.world.objects()[name].size();
         Ok(PoseError {
             translation_m: (detection.world_from_object.translation.vector
