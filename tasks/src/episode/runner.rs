@@ -98,6 +98,39 @@ pub(crate) struct Look {
     pub truth: LookTruth,
 }
 
+/// What a shot of the head camera takes from the world.
+struct Shot {
+    /// The look's number.
+    k: u64,
+    world_from_camera: Isometry3<f64>,
+    /// Simulated time, s.
+    time_secs: f64,
+}
+
+/// [`Runner::shoot`] on the runner's parts that it needs.
+fn shoot(
+    renderer: &mut CameraRenderer,
+    scene: Option<&RenderScene>,
+    sensor: DepthProfile,
+    seeds: &EpisodeSeeds,
+    calibration: &Isometry3<f64>,
+    shot: &Shot,
+    camera: &CameraSpec,
+) -> Result<(Frame, Observation), TaskError> {
+    let scene = scene.ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
+    let frame = renderer.with(|renderer| {
+        renderer.render(
+            scene,
+            camera,
+            &shot.world_from_camera,
+            sensor,
+            seeds.sensor(shot.k),
+        )
+    })?;
+    let observation = observation_of(&frame, shot.world_from_camera * calibration, shot.time_secs);
+    Ok((frame, observation))
+}
+
 /// What the world was when the head camera looked: where an episode that ends at its look
 /// ends, and the truth its detections are scored against.
 pub(crate) struct AtLook {
@@ -339,12 +372,7 @@ impl<'a> Runner<'a> {
                 raised,
             });
         }
-        let k = self.looks;
-        self.looks += 1;
-        let camera = CameraSpec::default();
-        let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
-        self.gather_scene()?;
-        let time_secs = self.world.time_secs();
+        let shot = self.prepare_shot()?;
         let path = raise_path(&self.model, &self.ready, self.controller.commanded())?;
         let (world, controller) = (&mut self.world, &mut self.controller);
         let (look, raised) = std::thread::scope(|scope| {
@@ -355,21 +383,15 @@ impl<'a> Runner<'a> {
                 Ok(())
             });
             let look = (|| -> Result<Look, TaskError> {
-                let scene = self
-                    .scene
-                    .as_ref()
-                    .ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
-                let frame = self.renderer.with(|renderer| {
-                    renderer.render(
-                        scene,
-                        &camera,
-                        &world_from_camera,
-                        self.sensor,
-                        self.seeds.sensor(k),
-                    )
-                })?;
-                let observation =
-                    observation_of(&frame, world_from_camera * self.calibration, time_secs);
+                let (frame, observation) = shoot(
+                    &mut self.renderer,
+                    self.scene.as_ref(),
+                    self.sensor,
+                    &self.seeds,
+                    &self.calibration,
+                    &shot,
+                    &CameraSpec::default(),
+                )?;
                 let truth = LookTruth::of_frame(&frame);
                 let detections = detect(
                     self.source,
@@ -378,7 +400,7 @@ impl<'a> Runner<'a> {
                     &observation,
                     &truth,
                     &self.seeds,
-                    k,
+                    shot.k,
                 )?;
                 Ok(Look { detections, truth })
             })();
@@ -435,26 +457,41 @@ impl<'a> Runner<'a> {
     /// Renders the head camera's frame with `camera` and the episode's sensor (the look's
     /// sensor noise drawn from its own stream) and the observation the robot gets of it.
     pub fn observe(&mut self, camera: &CameraSpec) -> Result<(Frame, Observation), TaskError> {
+        let shot = self.prepare_shot()?;
+        self.shoot(&shot, camera)
+    }
+
+    /// The next look's number, where the camera is and the render scene moved to the world:
+    /// everything of a shot that reads the world.
+    fn prepare_shot(&mut self) -> Result<Shot, TaskError> {
         let k = self.looks;
         self.looks += 1;
         let world_from_camera = self.world.link_pose(HEAD_CAMERA_FRAME)?;
         self.gather_scene()?;
-        let scene = self
-            .scene
-            .as_ref()
-            .ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
-        let frame = self.renderer.with(|renderer| {
-            renderer.render(
-                scene,
-                camera,
-                &world_from_camera,
-                self.sensor,
-                self.seeds.sensor(k),
-            )
-        })?;
-        let time_secs = self.world.time_secs();
-        let observation = observation_of(&frame, world_from_camera * self.calibration, time_secs);
-        Ok((frame, observation))
+        Ok(Shot {
+            k,
+            world_from_camera,
+            time_secs: self.world.time_secs(),
+        })
+    }
+
+    /// Renders `shot`'s frame with `camera` and the episode's sensor (the look's sensor noise
+    /// drawn from its own stream), and the observation the robot gets of it. It reads neither
+    /// the world nor the controller.
+    fn shoot(
+        &mut self,
+        shot: &Shot,
+        camera: &CameraSpec,
+    ) -> Result<(Frame, Observation), TaskError> {
+        shoot(
+            &mut self.renderer,
+            self.scene.as_ref(),
+            self.sensor,
+            &self.seeds,
+            &self.calibration,
+            shot,
+            camera,
+        )
     }
 
     /// The render scene moved to the world's state (gathered at the episode's first look).
