@@ -89,6 +89,18 @@ pub(crate) fn raise_path(
     ])
 }
 
+/// Moves the arm through `path`, each configuration reached in its time, s.
+fn follow_joint_path(
+    controller: &mut ArmController,
+    world: &mut SimWorld,
+    path: Vec<(DVector<f64>, f64)>,
+) -> Result<(), TaskError> {
+    for (target, secs) in path {
+        controller.move_joints(world, &target, secs)?;
+    }
+    Ok(())
+}
+
 /// What one look of the head camera gave: the detections, and the renderer's truth of the
 /// same image (for pointing at the target and scoring only).
 pub(crate) struct Look {
@@ -107,28 +119,73 @@ struct Shot {
     time_secs: f64,
 }
 
-/// [`Runner::shoot`] on the runner's parts that it needs.
-fn shoot(
-    renderer: &mut CameraRenderer,
-    scene: Option<&RenderScene>,
+/// The head camera and the pose source behind it: all of a look that reads neither the world
+/// nor the controller, so that a look can run beside the arm's motion.
+struct HeadCamera<'a> {
+    source: &'a PoseSource,
+    external: Option<&'a dyn ExternalEstimator>,
+    /// The depth sensor.
     sensor: DepthProfile,
-    seeds: &EpisodeSeeds,
-    calibration: &Isometry3<f64>,
-    shot: &Shot,
-    camera: &CameraSpec,
-) -> Result<(Frame, Observation), TaskError> {
-    let scene = scene.ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
-    let frame = renderer.with(|renderer| {
-        renderer.render(
-            scene,
-            camera,
-            &shot.world_from_camera,
-            sensor,
-            seeds.sensor(shot.k),
-        )
-    })?;
-    let observation = observation_of(&frame, shot.world_from_camera * calibration, shot.time_secs);
-    Ok((frame, observation))
+    /// The weights of the camera sources.
+    weights: SensorWeights,
+    /// `true_camera_from_believed`: the episode's calibration error.
+    calibration: Isometry3<f64>,
+    /// The render scene of the last look, moved to the world's state at the next one.
+    scene: Option<RenderScene>,
+    /// The renderer, with the workspaces of its frames.
+    renderer: CameraRenderer<'a>,
+}
+
+impl HeadCamera<'_> {
+    /// Renders `shot`'s frame with `camera` and the sensor (the look's sensor noise drawn from
+    /// its own stream of `seeds`), and the observation the robot gets of it.
+    fn shoot(
+        &mut self,
+        seeds: &EpisodeSeeds,
+        shot: &Shot,
+        camera: &CameraSpec,
+    ) -> Result<(Frame, Observation), TaskError> {
+        let scene = self
+            .scene
+            .as_ref()
+            .ok_or_else(|| TaskError::Output("the look's scene is missing".into()))?;
+        let frame = self.renderer.with(|renderer| {
+            renderer.render(
+                scene,
+                camera,
+                &shot.world_from_camera,
+                self.sensor,
+                seeds.sensor(shot.k),
+            )
+        })?;
+        let observation = observation_of(
+            &frame,
+            shot.world_from_camera * self.calibration,
+            shot.time_secs,
+        );
+        Ok((frame, observation))
+    }
+
+    /// The pose source's detections in `observation` of `frame`, with the frame's truth.
+    fn perceive(
+        &self,
+        seeds: &EpisodeSeeds,
+        shot: &Shot,
+        frame: &Frame,
+        observation: &Observation,
+    ) -> Result<Look, TaskError> {
+        let truth = LookTruth::of_frame(frame);
+        let detections = detect(
+            self.source,
+            self.external,
+            &self.weights,
+            observation,
+            &truth,
+            seeds,
+            shot.k,
+        )?;
+        Ok(Look { detections, truth })
+    }
 }
 
 /// What the world was when the head camera looked: where an episode that ends at its look
@@ -210,19 +267,8 @@ pub(crate) struct Runner<'a> {
     pub table_z: f64,
     start: Isometry3<f64>,
     pub seeds: EpisodeSeeds,
-    source: &'a PoseSource,
-    external: Option<&'a dyn ExternalEstimator>,
-    /// The head camera's depth sensor.
-    sensor: DepthProfile,
-    /// The weights of the camera sources.
-    weights: SensorWeights,
-    /// `true_camera_from_believed`: the episode's calibration error.
-    calibration: Isometry3<f64>,
+    camera: HeadCamera<'a>,
     looks: u64,
-    /// The render scene of the last look, moved to the world's state at the next one.
-    scene: Option<RenderScene>,
-    /// The head camera's renderer, with the workspaces of its frames.
-    renderer: CameraRenderer<'a>,
     /// When the runner was built, and the wall time its looks took, ms (for the profile).
     started: Instant,
     looks_ms: f64,
@@ -308,22 +354,24 @@ impl<'a> Runner<'a> {
             table_z,
             start,
             seeds,
-            source: run.pose_source,
-            external: run.external,
-            sensor: run.sensor,
-            weights: SensorWeights::new(
-                run.sensor,
-                run.stage1_weights,
-                run.segmentation_weights,
-                run.pose_weights,
-            ),
-            calibration,
-            looks: 0,
-            scene: None,
-            renderer: match run.renderer {
-                Some(shared) => CameraRenderer::Shared(shared),
-                None => CameraRenderer::Own(Box::default()),
+            camera: HeadCamera {
+                source: run.pose_source,
+                external: run.external,
+                sensor: run.sensor,
+                weights: SensorWeights::new(
+                    run.sensor,
+                    run.stage1_weights,
+                    run.segmentation_weights,
+                    run.pose_weights,
+                ),
+                calibration,
+                scene: None,
+                renderer: match run.renderer {
+                    Some(shared) => CameraRenderer::Shared(shared),
+                    None => CameraRenderer::Own(Box::default()),
+                },
             },
+            looks: 0,
             started,
             looks_ms: 0.0,
             look_frames_ms: 0.0,
@@ -351,19 +399,14 @@ impl<'a> Runner<'a> {
     /// source works: the raise does not depend on what the robot sees, so a robot would move
     /// while it perceives. The frame and the pose source run on this thread (its networks'
     /// caches are this thread's) and the raise's physics on another, so the look's wall time
-    /// hides behind the raise's. The look and the raise are those of [`Runner::look`] then
-    /// [`Runner::raise_arm`], bit for bit; an episode that ends at the look, its target not
-    /// detected, ends as of [`RaisedLook::at_look`] and ignores `raised`. A logged or
-    /// profiled episode, or one with an external estimator, does the two one after the
-    /// other (the log stays in time order, the profile splits, and the estimator is called
-    /// from the thread that gave it).
+    /// hides behind the raise's; an external estimator is called from this thread too. The
+    /// look and the raise are those of [`Runner::look`] then [`Runner::raise_arm`], bit for
+    /// bit; an episode that ends at the look, its target not detected, ends as of
+    /// [`RaisedLook::at_look`] and ignores `raised`. A logged or profiled episode does the
+    /// two one after the other, so that its log stays in time order and its profile splits.
     pub fn look_raising_arm(&mut self) -> Result<RaisedLook, TaskError> {
         let at_look = AtLook::of(&self.world)?;
-        let one_after_other = self.controller.recorder().is_some()
-            || self.world.profile().is_some()
-            || self.external.is_some()
-            || *self.source == PoseSource::External;
-        if one_after_other {
+        if self.controller.recorder().is_some() || self.world.profile().is_some() {
             let look = self.look()?;
             let raised = self.raise_arm();
             return Ok(RaisedLook {
@@ -375,35 +418,12 @@ impl<'a> Runner<'a> {
         let shot = self.prepare_shot()?;
         let path = raise_path(&self.model, &self.ready, self.controller.commanded())?;
         let (world, controller) = (&mut self.world, &mut self.controller);
+        let (camera, seeds) = (&mut self.camera, &self.seeds);
         let (look, raised) = std::thread::scope(|scope| {
-            let raising = scope.spawn(move || -> Result<(), TaskError> {
-                for (target, secs) in path {
-                    controller.move_joints(world, &target, secs)?;
-                }
-                Ok(())
-            });
-            let look = (|| -> Result<Look, TaskError> {
-                let (frame, observation) = shoot(
-                    &mut self.renderer,
-                    self.scene.as_ref(),
-                    self.sensor,
-                    &self.seeds,
-                    &self.calibration,
-                    &shot,
-                    &CameraSpec::default(),
-                )?;
-                let truth = LookTruth::of_frame(&frame);
-                let detections = detect(
-                    self.source,
-                    None,
-                    &self.weights,
-                    &observation,
-                    &truth,
-                    &self.seeds,
-                    shot.k,
-                )?;
-                Ok(Look { detections, truth })
-            })();
+            let raising = scope.spawn(move || follow_joint_path(controller, world, path));
+            let look = camera.shoot(seeds, &shot, &CameraSpec::default()).and_then(
+                |(frame, observation)| camera.perceive(seeds, &shot, &frame, &observation),
+            );
             let raised = raising
                 .join()
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
@@ -417,24 +437,19 @@ impl<'a> Runner<'a> {
     }
 
     fn look_now(&mut self) -> Result<Look, TaskError> {
-        let k = self.looks;
         let started = Instant::now();
-        let (frame, observation) = self.observe(&CameraSpec::default())?;
+        let shot = self.prepare_shot()?;
+        let (frame, observation) = self
+            .camera
+            .shoot(&self.seeds, &shot, &CameraSpec::default())?;
         self.look_frames_ms += started.elapsed().as_secs_f64() * 1e3;
-        let time_secs = observation.time_secs;
-        let truth = LookTruth::of_frame(&frame);
-        let detections = detect(
-            self.source,
-            self.external,
-            &self.weights,
-            &observation,
-            &truth,
-            &self.seeds,
-            k,
-        )?;
+        let look = self
+            .camera
+            .perceive(&self.seeds, &shot, &frame, &observation)?;
         if let Some(r) = self.controller.recorder() {
-            r.look(&frame, time_secs);
-            let boxes: Vec<LoggedBox> = detections
+            r.look(&frame, shot.time_secs);
+            let boxes: Vec<LoggedBox> = look
+                .detections
                 .iter()
                 .enumerate()
                 .map(|(j, d)| LoggedBox {
@@ -446,7 +461,7 @@ impl<'a> Runner<'a> {
                 .collect();
             r.boxes(&self.world, &boxes);
         }
-        Ok(Look { detections, truth })
+        Ok(look)
     }
 
     /// Looks taken so far.
@@ -458,7 +473,7 @@ impl<'a> Runner<'a> {
     /// sensor noise drawn from its own stream) and the observation the robot gets of it.
     pub fn observe(&mut self, camera: &CameraSpec) -> Result<(Frame, Observation), TaskError> {
         let shot = self.prepare_shot()?;
-        self.shoot(&shot, camera)
+        self.camera.shoot(&self.seeds, &shot, camera)
     }
 
     /// The next look's number, where the camera is and the render scene moved to the world:
@@ -475,35 +490,16 @@ impl<'a> Runner<'a> {
         })
     }
 
-    /// Renders `shot`'s frame with `camera` and the episode's sensor (the look's sensor noise
-    /// drawn from its own stream), and the observation the robot gets of it. It reads neither
-    /// the world nor the controller.
-    fn shoot(
-        &mut self,
-        shot: &Shot,
-        camera: &CameraSpec,
-    ) -> Result<(Frame, Observation), TaskError> {
-        shoot(
-            &mut self.renderer,
-            self.scene.as_ref(),
-            self.sensor,
-            &self.seeds,
-            &self.calibration,
-            shot,
-            camera,
-        )
-    }
-
     /// The render scene moved to the world's state (gathered at the episode's first look).
     fn gather_scene(&mut self) -> Result<(), TaskError> {
-        let scene = match self.scene.take() {
+        let scene = match self.camera.scene.take() {
             Some(mut scene) => {
                 scene.update_from_world(&mut self.world)?;
                 scene
             }
             None => RenderScene::from_world(&mut self.world, self.seeds.scene())?,
         };
-        self.scene = Some(scene);
+        self.camera.scene = Some(scene);
         Ok(())
     }
 
@@ -521,15 +517,6 @@ impl<'a> Runner<'a> {
             .find(|(n, _)| n == name)
             .map(|(_, pose)| *pose)
             .ok_or_else(|| TaskError::Output(format!("no object {name} at the look")))?;
-        self.pose_error_of(truth, name, detection)
-    }
-
-    fn pose_error_of(
-        &self,
-        truth: Isometry3<f64>,
-        name: &str,
-        detection: &Detection,
-    ) -> Result<PoseError, TaskError> {
         let size = self.world.objects()[name].size();
         Ok(PoseError {
             translation_m: (detection.world_from_object.translation.vector
@@ -590,11 +577,7 @@ impl<'a> Runner<'a> {
     pub fn raise_arm(&mut self) -> Result<(), TaskError> {
         self.event(EventLevel::Info, "phase: raise arm");
         let path = raise_path(&self.model, &self.ready, self.controller.commanded())?;
-        for (target, secs) in path {
-            self.controller
-                .move_joints(&mut self.world, &target, secs)?;
-        }
-        Ok(())
+        follow_joint_path(&mut self.controller, &mut self.world, path)
     }
 
     /// A side grasp of `target` of the estimated `category` that the arm reaches (checked by
