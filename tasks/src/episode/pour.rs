@@ -143,15 +143,6 @@ fn pour_in(
         at_look,
         raised,
     } = runner.look_raising_arm()?;
-    let failed = |runner: &Runner, failure: String| -> Result<EpisodeOutcome, TaskError> {
-        Ok(EpisodeOutcome {
-            pour_success: Some(false),
-            pour_fraction: Some(in_bowl(runner, bowl, bowl_model, &water)?),
-            failure: Some(failure),
-            sim_secs: runner.world.time_secs(),
-            ..EpisodeOutcome::default()
-        })
-    };
     let failed_at_look = |failure: String, pose_error: Option<PoseError>| EpisodeOutcome {
         pour_success: Some(false),
         pour_fraction: Some(fraction_at_look),
@@ -165,10 +156,12 @@ fn pour_in(
         Err(failure) => return Ok(failed_at_look(failure, None)),
     };
     let pose_error = Some(runner.pose_error_at(&at_look, cup, &cup_detection)?);
+    // Later failures end with the water and the time as they are then.
     let failed = |runner: &Runner, failure: String| -> Result<EpisodeOutcome, TaskError> {
         Ok(EpisodeOutcome {
-            pose_error,
-            ..failed(runner, failure)?
+            pour_fraction: Some(in_bowl(runner, bowl, bowl_model, &water)?),
+            sim_secs: runner.world.time_secs(),
+            ..failed_at_look(failure, pose_error)
         })
     };
     // The bowl is the detection the task points at as the bowl.
