@@ -2,6 +2,15 @@ use super::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// A seeded point in the cube of half-side `s` about the origin.
+fn point(rng: &mut ChaCha8Rng, s: f32) -> Vec3 {
+    Vec3::new(
+        rng.random_range(-s..s),
+        rng.random_range(-s..s),
+        rng.random_range(-s..s),
+    )
+}
+
 #[test]
 fn finds_the_nearest_of_stacked_triangles() {
     let tri = |z: f32| {
@@ -46,13 +55,6 @@ fn finds_the_nearest_of_stacked_triangles() {
 #[test]
 fn agrees_with_brute_force() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let point = |rng: &mut ChaCha8Rng, s: f32| {
-        Vec3::new(
-            rng.random_range(-s..s),
-            rng.random_range(-s..s),
-            rng.random_range(-s..s),
-        )
-    };
     let tris: Vec<[Vec3; 3]> = (0..700)
         .map(|_| {
             let c = point(&mut rng, 1.0);
@@ -194,19 +196,18 @@ fn box_tests_agree() {
 #[test]
 fn a_refitted_tree_finds_what_a_new_one_finds() {
     let mut rng = ChaCha8Rng::seed_from_u64(23);
-    let mut point = |s: f32| {
-        Vec3::new(
-            rng.random_range(-s..s),
-            rng.random_range(-s..s),
-            rng.random_range(-s..s),
-        )
-    };
     // 40 bodies of 25 triangles each.
     let bodies: Vec<Vec<[Vec3; 3]>> = (0..40)
         .map(|_| {
-            let c = point(1.0);
+            let c = point(&mut rng, 1.0);
             (0..25)
-                .map(|_| [c + point(0.1), c + point(0.1), c + point(0.1)])
+                .map(|_| {
+                    [
+                        c + point(&mut rng, 0.1),
+                        c + point(&mut rng, 0.1),
+                        c + point(&mut rng, 0.1),
+                    ]
+                })
                 .collect()
         })
         .collect();
@@ -215,7 +216,11 @@ fn a_refitted_tree_finds_what_a_new_one_finds() {
     let after: Vec<[Vec3; 3]> = bodies
         .iter()
         .flat_map(|body| {
-            let (axis, angle, shift) = (point(1.0).normalize(), point(1.0).x * 2.0, point(0.4));
+            let (axis, angle, shift) = (
+                point(&mut rng, 1.0).normalize(),
+                point(&mut rng, 1.0).x * 2.0,
+                point(&mut rng, 0.4),
+            );
             let rotation = rapier3d::math::Rotation::from_axis_angle(axis, angle);
             let pivot = body[0][0];
             body.iter()
@@ -232,13 +237,13 @@ fn a_refitted_tree_finds_what_a_new_one_finds() {
     );
     let mut hits = 0;
     for k in 0..3000 {
-        let origin = point(2.0);
+        let origin = point(&mut rng, 2.0);
         // Every other ray aimed near a moved triangle.
         let aim = if k % 2 == 0 {
             let t = after[k % after.len()];
-            (t[0] + t[1] + t[2]) / 3.0 + point(0.02)
+            (t[0] + t[1] + t[2]) / 3.0 + point(&mut rng, 0.02)
         } else {
-            point(1.0)
+            point(&mut rng, 1.0)
         };
         let ray = Ray {
             origin,
@@ -261,17 +266,14 @@ fn a_refitted_tree_finds_what_a_new_one_finds() {
 #[test]
 fn the_tree_does_not_depend_on_the_threads() -> Result<(), rayon::ThreadPoolBuildError> {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut point = |s: f32| {
-        Vec3::new(
-            rng.random_range(-s..s),
-            rng.random_range(-s..s),
-            rng.random_range(-s..s),
-        )
-    };
     let tris: Vec<[Vec3; 3]> = (0..6 * build::PARALLEL_MIN)
         .map(|_| {
-            let c = point(1.0);
-            [c + point(0.05), c + point(0.05), c + point(0.05)]
+            let c = point(&mut rng, 1.0);
+            [
+                c + point(&mut rng, 0.05),
+                c + point(&mut rng, 0.05),
+                c + point(&mut rng, 0.05),
+            ]
         })
         .collect();
     let on = |threads: usize| {
