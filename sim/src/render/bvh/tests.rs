@@ -11,6 +11,21 @@ fn point(rng: &mut ChaCha8Rng, s: f32) -> Vec3 {
     )
 }
 
+/// A triangle whose vertices are each within `s` of `c` on every axis.
+fn triangle_near(rng: &mut ChaCha8Rng, c: Vec3, s: f32) -> [Vec3; 3] {
+    [c + point(rng, s), c + point(rng, s), c + point(rng, s)]
+}
+
+/// `n` triangles of spread `s`, each about its own point in the 2 m cube.
+fn soup(rng: &mut ChaCha8Rng, n: usize, s: f32) -> Vec<[Vec3; 3]> {
+    (0..n)
+        .map(|_| {
+            let c = point(rng, 1.0);
+            triangle_near(rng, c, s)
+        })
+        .collect()
+}
+
 #[test]
 fn finds_the_nearest_of_stacked_triangles() {
     let tri = |z: f32| {
@@ -55,16 +70,7 @@ fn finds_the_nearest_of_stacked_triangles() {
 #[test]
 fn agrees_with_brute_force() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let tris: Vec<[Vec3; 3]> = (0..700)
-        .map(|_| {
-            let c = point(&mut rng, 1.0);
-            [
-                c + point(&mut rng, 0.1),
-                c + point(&mut rng, 0.1),
-                c + point(&mut rng, 0.1),
-            ]
-        })
-        .collect();
+    let tris = soup(&mut rng, 700, 0.1);
     let bvh = Bvh::build(&tris);
     // Scalar Möller–Trumbore over every triangle.
     let brute = |ray: &Ray| {
@@ -200,15 +206,7 @@ fn a_refitted_tree_finds_what_a_new_one_finds() {
     let bodies: Vec<Vec<[Vec3; 3]>> = (0..40)
         .map(|_| {
             let c = point(&mut rng, 1.0);
-            (0..25)
-                .map(|_| {
-                    [
-                        c + point(&mut rng, 0.1),
-                        c + point(&mut rng, 0.1),
-                        c + point(&mut rng, 0.1),
-                    ]
-                })
-                .collect()
+            (0..25).map(|_| triangle_near(&mut rng, c, 0.1)).collect()
         })
         .collect();
     let before: Vec<[Vec3; 3]> = bodies.iter().flatten().copied().collect();
@@ -266,16 +264,7 @@ fn a_refitted_tree_finds_what_a_new_one_finds() {
 #[test]
 fn the_tree_does_not_depend_on_the_threads() -> Result<(), rayon::ThreadPoolBuildError> {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let tris: Vec<[Vec3; 3]> = (0..6 * build::PARALLEL_MIN)
-        .map(|_| {
-            let c = point(&mut rng, 1.0);
-            [
-                c + point(&mut rng, 0.05),
-                c + point(&mut rng, 0.05),
-                c + point(&mut rng, 0.05),
-            ]
-        })
-        .collect();
+    let tris = soup(&mut rng, 6 * build::PARALLEL_MIN, 0.05);
     let on = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
